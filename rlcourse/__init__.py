@@ -1,0 +1,39 @@
+"""rlcourse: the library that the course's lessons import.
+
+``import rlcourse`` first chooses MuJoCo's OpenGL backend (before MuJoCo loads) and the Rerun
+viewer's offline asset mode, then registers the course's environments with Gymnasium.
+"""
+
+import os as _os
+
+from rlcourse.gl_backend import choose_gl_backend as _choose_gl_backend
+
+_choose_gl_backend()
+# The inline Rerun viewer's code comes from the installed package via a localhost server the
+# kernel starts, not from a CDN: it works with no internet and stores nothing in the notebook.
+_os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
+
+import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)
+from rlcourse.budgets import budget, is_quick, seed_everything, training_seed  # noqa: E402
+from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
+from rlcourse.evaluation import ActionSpaceError, EvaluationResult, evaluate  # noqa: E402
+from rlcourse.exercises import NotDoneYet, check, exercise  # noqa: E402
+from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
+from rlcourse.paths import runs_dir  # noqa: E402
+from rlcourse.progress import progress_bar  # noqa: E402
+from rlcourse.results import Stopwatch, record_result  # noqa: E402
+
+
+def __getattr__(name):
+    # video, Rerun and plotting pull in mediapy, rerun and matplotlib: load them on first use.
+    lazy = {
+        "MujocoFrames": "rlcourse.video", "rollout_frames": "rlcourse.video", "show_video": "rlcourse.video",
+        "show_videos": "rlcourse.video", "save_video": "rlcourse.video",
+        "RerunRecorder": "rlcourse.rerun_recording", "show_rrd": "rlcourse.rerun_recording",
+        "plot_learning_curve": "rlcourse.plotting", "LiveLearningCurve": "rlcourse.plotting",
+    }
+    if name in lazy:
+        import importlib
+
+        return getattr(importlib.import_module(lazy[name]), name)
+    raise AttributeError(f"module 'rlcourse' has no attribute {name!r}")

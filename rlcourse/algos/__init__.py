@@ -1,0 +1,1 @@
+"""Reference implementations of what each lesson builds; later lessons import them instead of copying."""

@@ -1,0 +1,132 @@
+"""The benchmark: run solution notebooks at full budget, once per training seed, and tabulate.
+
+Usage::
+
+    python -m rlcourse.bench                      # every lesson, seed 0
+    python -m rlcourse.bench 00 01 --seeds 0 1 2  # chosen lessons and seeds
+    python -m rlcourse.bench --table-only --readme # re-print the table from results/, update README
+
+Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
+``RLCOURSE_SEED=<seed>`` and ``RLCOURSE_RESULTS_DIR=results/``; the lesson's own
+``rlcourse.record_result`` call writes ``results/NN_seed<seed>.json``. The table gives the
+median of each metric over seeds with its range.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from rlcourse.paths import REPO_ROOT
+from rlcourse.results import RESULTS_VARIABLE, read_results
+
+README_BEGIN = "<!-- results table: written by python -m rlcourse.bench --readme -->"
+README_END = "<!-- end of results table -->"
+
+
+def lesson_notebooks(lessons: list[str] | None = None) -> list[Path]:
+    """solutions/NN_*.ipynb for the given lesson numbers (all when None)."""
+    found = sorted((REPO_ROOT / "solutions").glob("[0-9][0-9]_*.ipynb"))
+    if not lessons:
+        return found
+    chosen = []
+    for lesson in lessons:
+        matches = [p for p in found if p.name.startswith(f"{lesson}_")]
+        if not matches:
+            known = ", ".join(p.name[:2] for p in found)
+            raise SystemExit(f"No lesson {lesson!r} in solutions/ (lessons: {known}).")
+        chosen += matches
+    return chosen
+
+
+def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int) -> float:
+    """Execute one solution notebook at full budget; return its wall time in seconds."""
+    import nbclient
+    import nbformat
+
+    notebook = nbformat.read(path, as_version=4)
+    saved = {k: os.environ.get(k) for k in ("RLCOURSE_QUICK", "RLCOURSE_SEED", RESULTS_VARIABLE)}
+    os.environ.update(RLCOURSE_QUICK="0", RLCOURSE_SEED=str(seed), **{RESULTS_VARIABLE: str(results_dir)})
+    start = time.perf_counter()
+    try:
+        nbclient.NotebookClient(notebook, timeout=timeout_s, kernel_name="python3",
+                                resources={"metadata": {"path": str(path.parent)}}).execute()
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    return time.perf_counter() - start
+
+
+def results_table(records: list[dict]) -> str:
+    """A markdown table: one row per lesson, each metric as median (min to max) over seeds."""
+    if not records:
+        return "No results yet: run `python -m rlcourse.bench`."
+    rows = ["| lesson | metric (median over seeds, range) | wall time | env steps | seeds |",
+            "| --- | --- | --- | --- | --- |"]
+    lessons = sorted({r["lesson"] for r in records})
+    for lesson in lessons:
+        group = [r for r in records if r["lesson"] == lesson and not r.get("quick_mode")]
+        if not group:
+            continue
+        metric_names = sorted({name for r in group for name in r["metrics"]})
+        metrics = "<br>".join(f"{name}: {_median_range([r['metrics'][name] for r in group if name in r['metrics']])}"
+                              for name in metric_names)
+        wall = _median_range([r["wall_time_s"] for r in group], unit=" s")
+        steps = _median_range([r["env_steps"] for r in group], integer=True)
+        seeds = " ".join(str(r["seed"]) for r in group)
+        rows.append(f"| {lesson} | {metrics} | {wall} | {steps} | {seeds} |")
+    return "\n".join(rows)
+
+
+def _median_range(values: list, unit: str = "", integer: bool = False) -> str:
+    numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    if not numbers:
+        return ", ".join(map(str, values))
+    fmt = (lambda v: f"{v:,.0f}") if integer else (lambda v: f"{v:.3g}")
+    median = statistics.median(numbers)
+    if min(numbers) == max(numbers):
+        return f"{fmt(median)}{unit}"
+    return f"{fmt(median)}{unit} ({fmt(min(numbers))} to {fmt(max(numbers))})"
+
+
+def update_readme(table: str, readme: Path = REPO_ROOT / "README.md") -> None:
+    text = readme.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        raise SystemExit(f"README.md has no results table markers ({README_BEGIN} ... {README_END}).")
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    readme.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rlcourse.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("lessons", nargs="*", help="lesson numbers such as 00 01 (default: all)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds (default: 0)")
+    parser.add_argument("--timeout", type=int, default=3600, help="seconds allowed per notebook cell")
+    parser.add_argument("--results-dir", type=Path, default=REPO_ROOT / "results")
+    parser.add_argument("--table-only", action="store_true", help="do not run; tabulate what results/ holds")
+    parser.add_argument("--readme", action="store_true", help="also write the table into README.md")
+    args = parser.parse_args(argv)
+    args.results_dir.mkdir(parents=True, exist_ok=True)
+    if not args.table_only:
+        for path in lesson_notebooks(args.lessons):
+            for seed in args.seeds:
+                print(f"running {path.name} at full budget, seed {seed} ...", flush=True)
+                seconds = run_notebook(path, seed, args.results_dir, args.timeout)
+                print(f"  done in {seconds:.0f} s", flush=True)
+    table = results_table(read_results(args.results_dir))
+    print(table)
+    if args.readme:
+        update_readme(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

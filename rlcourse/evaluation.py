@@ -1,0 +1,102 @@
+"""Evaluating a policy: mean and spread of return, episode lengths, success rate."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+
+class ActionSpaceError(ValueError):
+    """The policy's output does not fit the env's action space."""
+
+
+@dataclass
+class EvaluationResult:
+    """What :func:`evaluate` measured over its episodes."""
+
+    mean_return: float
+    std_return: float
+    returns: list[float]
+    lengths: list[int]
+    success_rate: float | None = None  # None when the env reports no success
+    successes: list[bool] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        text = (f"return {self.mean_return:.1f} +- {self.std_return:.1f} over {len(self.returns)} episodes, "
+                f"mean length {np.mean(self.lengths):.0f}")
+        if self.success_rate is not None:
+            text += f", success {100 * self.success_rate:.0f}%"
+        return text
+
+
+def evaluate(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], episodes: int = 10,
+             seed: int = 0, max_steps: int | None = None) -> EvaluationResult:
+    """Run ``episodes`` episodes of ``policy`` in ``env`` and summarise them.
+
+    Args:
+        env: a Gymnasium env (single, not vectorised).
+        policy: maps one observation to one action (a deterministic policy for evaluation).
+        episodes: how many episodes; episode ``i`` is reset with ``seed + i``.
+        seed: the first episode's seed, so the same seed gives the same episodes.
+        max_steps: cut each episode after this many steps (None: run to termination/truncation).
+
+    Success is read from ``info["is_success"]`` (or ``info["success"]``) at the last step of
+    each episode, where the env reports it.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    returns, lengths, successes = [], [], []
+    reports_success = False
+    for episode in range(episodes):
+        obs, info = env.reset(seed=seed + episode)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            action = as_valid_action(env.action_space, policy(obs))
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
+            steps += 1
+            done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+        key = "is_success" if "is_success" in info else "success" if "success" in info else None
+        if key is not None:
+            reports_success = True
+            successes.append(bool(info[key]))
+        returns.append(total)
+        lengths.append(steps)
+    return EvaluationResult(
+        mean_return=float(np.mean(returns)), std_return=float(np.std(returns)), returns=returns,
+        lengths=lengths, success_rate=float(np.mean(successes)) if reports_success else None,
+        successes=successes,
+    )
+
+
+def as_valid_action(space: gym.Space, action):
+    """Convert a policy's output (numpy, torch, list, int) to what ``space`` takes, or explain why not."""
+    if hasattr(action, "detach"):  # a torch tensor
+        action = action.detach().cpu().numpy()
+    if isinstance(space, gym.spaces.Discrete):
+        array = np.asarray(action)
+        if array.size != 1 or not np.issubdtype(array.dtype, np.integer):
+            raise ActionSpaceError(
+                f"The policy returned {action!r} (shape {array.shape}, dtype {array.dtype}), but the action "
+                f"space is {space}: return one integer in [{space.start}, {space.start + space.n - 1}]."
+            )
+        value = int(array.reshape(()))
+        if not space.contains(value):
+            raise ActionSpaceError(f"The policy returned action {value}, outside {space}.")
+        return value
+    if isinstance(space, gym.spaces.Box):
+        array = np.asarray(action, dtype=space.dtype)
+        if array.shape != space.shape:
+            raise ActionSpaceError(
+                f"The policy returned an action of shape {array.shape}, but the action space {space} expects "
+                f"shape {space.shape}. (A batch dimension left in? Try action.reshape({space.shape}).)"
+            )
+        if not np.all(np.isfinite(array)):
+            raise ActionSpaceError(f"The policy returned a non-finite action: {array}.")
+        return array
+    if not space.contains(action):
+        raise ActionSpaceError(f"The policy returned {action!r}, which is not in the action space {space}.")
+    return action

@@ -1,0 +1,83 @@
+"""Choosing MuJoCo's OpenGL backend so that rendering works with no display and no GPU.
+
+MuJoCo reads ``MUJOCO_GL`` once, when ``mujoco`` is first imported, so the choice has to be
+made before that: ``import rlcourse`` calls :func:`choose_gl_backend` first thing.
+
+=============================  ==========================================================
+situation                      ``MUJOCO_GL``
+=============================  ==========================================================
+the user set ``MUJOCO_GL``     left as it is: a user's own setting wins
+Linux with no display          ``egl`` (Mesa's software renderer works without a GPU),
+                               ``osmesa`` when only libOSMesa is installed
+a desktop (display, macOS,     not set: MuJoCo's platform default (GLFW, CGL, WGL)
+Windows)
+=============================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import os
+import sys
+import warnings
+
+# The one line that installs what headless rendering needs on Debian or Ubuntu.
+APT_GET_LINE = "sudo apt-get install -y libegl1 libopengl0 libgl1-mesa-dri libosmesa6"
+
+
+class RenderingUnavailableError(RuntimeError):
+    """No OpenGL backend could make a MuJoCo rendering context."""
+
+
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def choose_gl_backend() -> str | None:
+    """Set ``MUJOCO_GL`` for this process unless the user already did; return its value.
+
+    Returns:
+        The backend now in ``os.environ["MUJOCO_GL"]``, or None where the platform default
+        (a desktop with a display) is the right choice.
+    """
+    if os.environ.get("MUJOCO_GL"):
+        return os.environ["MUJOCO_GL"]
+    if not sys.platform.startswith("linux") or _has_display():
+        return None
+    if "mujoco" in sys.modules:
+        warnings.warn(
+            "mujoco was imported before rlcourse, so rlcourse could not choose a headless "
+            "OpenGL backend. Put `import rlcourse` first, or set MUJOCO_GL=egl yourself.",
+            stacklevel=3,
+        )
+        return None
+    if ctypes.util.find_library("EGL") is None and ctypes.util.find_library("OSMesa"):
+        backend = "osmesa"
+    else:
+        backend = "egl"
+    os.environ["MUJOCO_GL"] = backend
+    # PyOpenGL (used by gymnasium's MuJoCo renderer) must agree with MuJoCo.
+    os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    return backend
+
+
+def rendering_help(error: BaseException) -> RenderingUnavailableError:
+    """Turn a low-level OpenGL failure into an error that says what to do.
+
+    Args:
+        error: what MuJoCo, PyOpenGL or gymnasium raised when making a rendering context.
+    """
+    backend = os.environ.get("MUJOCO_GL", "the platform default")
+    advice = [
+        f"MuJoCo could not render with MUJOCO_GL={backend} ({type(error).__name__}: {error}).",
+        f"On a headless Debian or Ubuntu machine install the GL libraries with:\n    {APT_GET_LINE}",
+        "then restart the kernel.",
+    ]
+    if backend == "egl":
+        advice.append("If EGL still fails, try the software fallback: set MUJOCO_GL=osmesa before importing rlcourse.")
+    elif backend == "the platform default" and not _has_display():
+        advice.append("MUJOCO_GL was not set when mujoco was first imported, and there is no display here: "
+                      "put `import rlcourse` before `import mujoco` (it sets MUJOCO_GL=egl), then restart the kernel.")
+    elif backend == "glfw" and not _has_display():
+        advice.append("There is no display here for glfw: unset MUJOCO_GL (rlcourse then picks egl) or set MUJOCO_GL=egl.")
+    return RenderingUnavailableError("\n".join(advice))

@@ -1,0 +1,113 @@
+"""Learning curves: a mean line with a band over seeds or episodes, static or updating live."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def plot_learning_curve(x: Sequence[float], returns, *, label: str | None = None, ax=None,
+                        band: str = "std", xlabel: str = "env steps", ylabel: str = "return",
+                        color=None):
+    """Plot the mean of ``returns`` against ``x`` with a shaded band.
+
+    Args:
+        x: (T,) the horizontal axis (env steps, updates, seconds).
+        returns: (T,) one run, or (runs, T) several seeds; the band is over runs.
+            For one run, ``band="window"`` shades a rolling std over 10 points instead.
+        band: ``"std"`` (mean +- one standard deviation), ``"minmax"`` or ``"none"``.
+        ax: draw into this matplotlib Axes; a new figure when None.
+
+    Returns:
+        The Axes.
+    """
+    x = np.asarray(x, dtype=float)
+    values = np.asarray(returns, dtype=float)
+    if values.ndim == 1:
+        values = values[None]
+    if values.ndim != 2 or values.shape[1] != len(x):
+        raise ValueError(f"returns must be (T,) or (runs, T) with T = len(x) = {len(x)}, got shape {values.shape}")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5))
+    mean = np.nanmean(values, axis=0)
+    (line,) = ax.plot(x, mean, label=label, color=color)
+    if values.shape[0] > 1 and band != "none":
+        if band == "std":
+            spread = np.nanstd(values, axis=0)
+            low, high = mean - spread, mean + spread
+        elif band == "minmax":
+            low, high = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+        else:
+            raise ValueError(f"band must be 'std', 'minmax' or 'none', got {band!r}")
+        ax.fill_between(x, low, high, color=line.get_color(), alpha=0.25, linewidth=0)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    if label:
+        ax.legend()
+    return ax
+
+
+class LiveLearningCurve:
+    """A learning curve that redraws in place in a notebook while training runs.
+
+    Example::
+
+        curve = LiveLearningCurve("REINFORCE", target=0)
+        for update in range(n):
+            ...
+            curve.add(env_steps, mean_return)   # redraws at most every `every_s` seconds
+        curve.close()                           # final drawing, returns the figure
+
+    Outside a notebook it just collects the points (``curve.x``, ``curve.y``).
+    """
+
+    def __init__(self, title: str = "", *, target: float | None = None, every_s: float = 2.0,
+                 xlabel: str = "env steps", ylabel: str = "return"):
+        import time
+
+        self._clock = time.monotonic
+        self._last_draw = -np.inf
+        self.every_s = every_s
+        self.x: list[float] = []
+        self.y: list[float] = []
+        self.fig, self.ax = plt.subplots(figsize=(6, 3.5))
+        self.ax.set_title(title)
+        self.ax.set_xlabel(xlabel)
+        self.ax.set_ylabel(ylabel)
+        self.ax.grid(alpha=0.3)
+        (self._line,) = self.ax.plot([], [], label="training")
+        if target is not None:
+            self.ax.axhline(target, color="grey", linestyle="--", label=f"target {target:g}")
+        self.ax.legend(loc="lower right")
+        plt.close(self.fig)  # we display it ourselves
+        self._handle = None
+        try:
+            from IPython import get_ipython
+            from IPython.display import display
+
+            if get_ipython() is not None:
+                self._handle = display(self.fig, display_id=True)
+        except ImportError:
+            pass
+
+    def add(self, x: float, y: float) -> None:
+        self.x.append(float(x))
+        self.y.append(float(y))
+        if self._clock() - self._last_draw >= self.every_s:
+            self._draw()
+
+    def _draw(self) -> None:
+        self._line.set_data(self.x, self.y)
+        self.ax.relim()
+        self.ax.autoscale_view()
+        if self._handle is not None:
+            self._handle.update(self.fig)
+        self._last_draw = self._clock()
+
+    def close(self):
+        """Draw the final curve and return the figure."""
+        self._draw()
+        return self.fig

@@ -1,0 +1,209 @@
+"""Rerun recordings of MuJoCo rollouts: saved as ``.rrd`` files and shown inline.
+
+A recording holds each geom of the model once, as a Rerun primitive under its body, the
+bodies' world poses at every step (sent in one ``send_columns`` call per body), and any
+scalar series you add (reward, distance, ...), all on the timeline ``time`` (seconds).
+
+Example::
+
+    recorder = RerunRecorder(model, "tour")
+    for _ in range(300):
+        mujoco.mj_step(model, data)
+        recorder.add_step(data, reward=reward)
+    path = recorder.save(rlcourse.runs_dir("00") / "pendulum.rrd")
+    rlcourse.show_rrd(path)
+
+Offline viewing: ``import rlcourse`` sets ``RERUN_NOTEBOOK_ASSET=serve-local`` (unless you set
+it), so the inline viewer's code is served by the kernel from the installed rerun-notebook
+package on localhost instead of being fetched from a CDN, and no viewer code is stored in
+the notebook. Outside a notebook open a file with ``rerun file.rrd --bind 127.0.0.1``.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from rlcourse.checkpoints import atomic_write_bytes
+
+TIMELINE = "time"
+
+
+def new_recording(application_id: str) -> rr.RecordingStream:
+    """A fresh recording stream (a new recording id, so re-running a cell never merges recordings)."""
+    return rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+
+
+def mujoco_to_rerun_quaternion(quat_wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternions are (w, x, y, z); Rerun's are (x, y, z, w). Shape (..., 4) -> (..., 4)."""
+    quat_wxyz = np.asarray(quat_wxyz)
+    return np.concatenate([quat_wxyz[..., 1:], quat_wxyz[..., :1]], axis=-1)
+
+
+def body_entity(model, body_id: int, root: str = "world") -> str:
+    """The entity path of a body: ``world/<name>`` (``world/body<id>`` for unnamed bodies)."""
+    import mujoco
+
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body_id) or f"body{body_id}"
+    return root if body_id == 0 else f"{root}/{name}"
+
+
+def log_mujoco_geoms(recording: rr.RecordingStream, model, root: str = "world") -> None:
+    """Log every visible geom of ``model`` once (static), as a primitive in its body's frame.
+
+    Bodies are flat children of ``root`` (``world/<body>``) so that each body's transform is a
+    world pose; each geom is ``world/<body>/<geom>`` with its fixed offset in the body.
+    """
+    import mujoco
+
+    recording.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # MuJoCo is z-up
+    for g in range(model.ngeom):
+        rgba = _geom_rgba(model, g)
+        if rgba[3] == 0 or model.geom_group[g] > 2:  # invisible or hidden by default
+            continue
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
+        entity = f"{body_entity(model, int(model.geom_bodyid[g]), root)}/{name}"
+        shape = _geom_primitive(model, g, rgba)
+        if shape is None:
+            continue
+        recording.log(entity, rr.Transform3D(translation=model.geom_pos[g],
+                                             quaternion=mujoco_to_rerun_quaternion(model.geom_quat[g])),
+                      static=True)
+        recording.log(entity, shape, static=True)
+
+
+def _geom_rgba(model, g: int) -> np.ndarray:
+    matid = model.geom_matid[g]
+    rgba = model.mat_rgba[matid] if matid >= 0 else model.geom_rgba[g]
+    return (np.clip(rgba, 0, 1) * 255).astype(np.uint8)
+
+
+def _geom_primitive(model, g: int, rgba: np.ndarray):
+    import mujoco
+
+    kind = mujoco.mjtGeom(model.geom_type[g])
+    size = model.geom_size[g]
+    if kind == mujoco.mjtGeom.mjGEOM_PLANE:
+        half = [size[0] or 5.0, size[1] or 5.0, 0.001]
+        return rr.Boxes3D(half_sizes=[half], colors=[rgba])
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[rgba], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        # Rerun's capsule starts at the origin and runs along +z; MuJoCo's is centred.
+        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]],
+                             colors=[rgba])
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba], fill_mode="solid")
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = model.geom_dataid[g]
+        v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        f0, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+        return rr.Mesh3D(vertex_positions=model.mesh_vert[v0:v0 + nv],
+                         triangle_indices=model.mesh_face[f0:f0 + nf], albedo_factor=rgba)
+    return None  # height fields and SDFs are not drawn
+
+
+class RerunRecorder:
+    """Collect a MuJoCo rollout step by step and write it as one Rerun recording.
+
+    Args:
+        model: the ``mujoco.MjModel`` being simulated; its geoms are logged once at construction.
+        application_id: the name the Rerun viewer shows for the recording.
+
+    Attributes:
+        recording: the underlying ``rr.RecordingStream``, for logging anything else
+            (images, lidar rays, a target marker) with ``recording.set_time(...)`` and ``recording.log(...)``.
+    """
+
+    def __init__(self, model, application_id: str):
+        self.model = model
+        self.recording = new_recording(application_id)
+        self._memory = self.recording.memory_recording()  # everything logged is kept here until save()
+        log_mujoco_geoms(self.recording, model)
+        self._times: list[float] = []
+        self._positions: list[np.ndarray] = []   # each (nbody, 3)
+        self._quaternions: list[np.ndarray] = []  # each (nbody, 4), w x y z
+        self._scalars: dict[str, list[float]] = {}
+
+    def add_step(self, data, **scalars: float) -> None:
+        """Record the body poses of ``data`` (a ``mujoco.MjData`` after ``mj_step``/``mj_forward``) and scalars."""
+        step = len(self._times)
+        for name in scalars:
+            if name not in self._scalars:
+                self._scalars[name] = [np.nan] * step
+        for name, series in self._scalars.items():
+            series.append(float(scalars.get(name, np.nan)))
+        self._times.append(float(data.time))
+        self._positions.append(data.xpos.copy())
+        self._quaternions.append(data.xquat.copy())
+
+    def __len__(self) -> int:
+        return len(self._times)
+
+    def save(self, path: str | Path) -> Path:
+        """Send the collected steps (one ``send_columns`` per body and per scalar) and write ``path`` (.rrd).
+
+        Call it once, after the rollout: what it writes is everything recorded so far.
+        """
+        if not self._times:
+            raise ValueError("RerunRecorder.save: no steps recorded; call add_step(data) during the rollout first.")
+        path = Path(path)
+        times = rr.TimeColumn(TIMELINE, duration=np.asarray(self._times))
+        positions = np.stack(self._positions)  # (T, nbody, 3)
+        quaternions = mujoco_to_rerun_quaternion(np.stack(self._quaternions))
+        for body in range(1, self.model.nbody):
+            self.recording.send_columns(
+                body_entity(self.model, body),
+                indexes=[times],
+                columns=rr.Transform3D.columns(translation=positions[:, body], quaternion=quaternions[:, body]),
+            )
+        log_scalar_series(self.recording, {k: np.asarray(v) for k, v in self._scalars.items()}, self._times)
+        atomic_write_bytes(path, self._memory.drain_as_bytes())
+        return path
+
+
+def log_scalar_series(recording: rr.RecordingStream, series: Mapping[str, np.ndarray],
+                      times: np.ndarray | list[float], prefix: str = "plots") -> None:
+    """Log named scalar series, each (T,), against ``times`` (T,) seconds, as ``plots/<name>``."""
+    index = rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))
+    for name, values in series.items():
+        recording.send_columns(f"{prefix}/{name}", indexes=[index],
+                               columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+
+
+def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480):
+    """Show a saved ``.rrd`` file in an inline Rerun viewer (works offline; see the module docstring).
+
+    Outside a notebook, print how to open it instead. Returns the viewer widget (or None).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"No Rerun recording at {path}: save one first with RerunRecorder.save(path).")
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        get_ipython = lambda: None  # noqa: E731
+    shell = get_ipython()
+    if shell is None or shell.__class__.__name__ != "ZMQInteractiveShell":
+        print(f"Rerun recording saved to {path}; open it with: rerun {path} --bind 127.0.0.1")
+        return None
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):  # the asset server's start-up chatter
+        import rerun_notebook
+    from IPython.display import display
+
+    viewer = rerun_notebook.Viewer(width=width, height=height)
+    display(viewer)
+    viewer.send_rrd(path.read_bytes())
+    print(f"Recording: {path} ({path.stat().st_size / 1e3:.0f} kB); outside the notebook: rerun {path} --bind 127.0.0.1")
+    return None

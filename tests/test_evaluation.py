@@ -1,0 +1,72 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rlcourse
+from rlcourse.evaluation import ActionSpaceError, as_valid_action
+
+
+class CoinEnv(gym.Env):
+    """A two-step env that reports success when the action matched a hidden coin."""
+
+    observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.coin = int(self.np_random.integers(2))
+        self.t = 0
+        return np.array([self.coin, 0], np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        reward = float(action == self.coin)
+        done = self.t == 2
+        return np.array([self.coin, self.t / 2], np.float32), reward, done, False, {"is_success": reward == 1.0}
+
+
+def test_evaluate_reports_mean_std_lengths_and_success():
+    result = rlcourse.evaluate(CoinEnv(), lambda obs: int(obs[0]), episodes=5, seed=0)
+    assert result.mean_return == 2.0 and result.std_return == 0.0
+    assert result.lengths == [2] * 5
+    assert result.success_rate == 1.0
+    wrong = rlcourse.evaluate(CoinEnv(), lambda obs: 1 - int(obs[0]), episodes=5, seed=0)
+    assert wrong.mean_return == 0.0 and wrong.success_rate == 0.0
+
+
+def test_evaluate_is_repeatable_for_a_seed():
+    env = gym.make("InvertedPendulum-v5")
+    policy = lambda obs: np.clip([obs @ np.array([0.5, 2.0, 0.2, 0.3])], -3, 3)  # noqa: E731
+    a = rlcourse.evaluate(env, policy, episodes=3, seed=4)
+    b = rlcourse.evaluate(env, policy, episodes=3, seed=4)
+    assert a.returns == b.returns
+    assert a.success_rate is None  # this env reports no success
+
+
+def test_wrong_action_shape_is_a_clear_error():
+    env = gym.make("InvertedPendulum-v5")
+    with pytest.raises(ActionSpaceError, match=r"shape \(2,\).*expects shape \(1,\)"):
+        rlcourse.evaluate(env, lambda obs: np.zeros(2), episodes=1)
+
+
+def test_a_float_for_a_discrete_space_is_a_clear_error():
+    with pytest.raises(ActionSpaceError, match="return one integer in \\[0, 1\\]"):
+        as_valid_action(gym.spaces.Discrete(2), 0.7)
+    with pytest.raises(ActionSpaceError, match="outside"):
+        as_valid_action(gym.spaces.Discrete(2), 5)
+
+
+def test_torch_and_numpy_outputs_are_accepted():
+    import torch
+
+    assert as_valid_action(gym.spaces.Discrete(3), torch.tensor(2)) == 2
+    assert as_valid_action(gym.spaces.Discrete(3), np.int64(1)) == 1
+    box = gym.spaces.Box(-1, 1, (2,), np.float32)
+    assert as_valid_action(box, torch.tensor([0.1, 0.2])).dtype == np.float32
+    with pytest.raises(ActionSpaceError, match="non-finite"):
+        as_valid_action(box, [np.nan, 0.0])
+
+
+def test_zero_episodes_is_refused():
+    with pytest.raises(ValueError, match="at least 1"):
+        rlcourse.evaluate(CoinEnv(), lambda obs: 0, episodes=0)

@@ -1,0 +1,55 @@
+import mujoco
+import numpy as np
+import pytest
+
+from rlcourse.rerun_recording import RerunRecorder, mujoco_to_rerun_quaternion
+
+PENDULUM_XML = """<mujoco><worldbody><geom name="floor" type="plane" size="1 1 .1"/>
+<body name="pole" pos="0 0 1"><joint type="hinge" axis="0 1 0"/>
+<geom name="rod" type="capsule" fromto="0 0 0 0 0 -.5" size=".02"/>
+<geom name="bob" type="sphere" pos="0 0 -.5" size=".05"/>
+<geom name="tag" type="box" size=".01 .01 .01" pos=".1 0 0"/>
+<geom name="can" type="cylinder" size=".02 .03" pos="-.1 0 0"/></body></worldbody></mujoco>"""
+
+
+def test_quaternion_order_is_converted():
+    assert mujoco_to_rerun_quaternion(np.array([1.0, 2, 3, 4])).tolist() == [2, 3, 4, 1]
+    assert mujoco_to_rerun_quaternion(np.zeros((5, 3, 4))).shape == (5, 3, 4)
+
+
+def test_a_rollout_is_saved_as_an_rrd_file_with_poses_and_scalars(tmp_path):
+    import subprocess
+    import shutil
+
+    model = mujoco.MjModel.from_xml_string(PENDULUM_XML)
+    data = mujoco.MjData(model)
+    data.qpos[0] = 1.0
+    recorder = RerunRecorder(model, "test")
+    for _ in range(200):
+        mujoco.mj_step(model, data)
+        recorder.add_step(data, angle=data.qpos[0])
+    path = recorder.save(tmp_path / "pendulum.rrd")
+    assert len(recorder) == 200
+    assert 1_000 < path.stat().st_size < 200_000
+    rerun = shutil.which("rerun")
+    if rerun:  # the CLI that ships with rerun-sdk can list what the file holds
+        listing = subprocess.run([rerun, "rrd", "print", str(path)], capture_output=True, text=True, timeout=60).stdout
+        assert "/world/pole " in listing and "with 200 rows" in listing
+        for entity in ("/world/pole/rod", "/world/pole/bob", "/world/pole/tag", "/world/pole/can", "/plots/angle"):
+            assert entity in listing
+
+
+def test_saving_an_empty_recording_is_a_clear_error(tmp_path):
+    model = mujoco.MjModel.from_xml_string(PENDULUM_XML)
+    with pytest.raises(ValueError, match="no steps recorded"):
+        RerunRecorder(model, "empty").save(tmp_path / "x.rrd")
+
+
+def test_show_rrd_outside_a_notebook_says_how_to_open_the_file(tmp_path, capsys):
+    from rlcourse.rerun_recording import show_rrd
+
+    with pytest.raises(FileNotFoundError, match="No Rerun recording"):
+        show_rrd(tmp_path / "missing.rrd")
+    (tmp_path / "a.rrd").write_bytes(b"x")
+    show_rrd(tmp_path / "a.rrd")
+    assert "--bind 127.0.0.1" in capsys.readouterr().out

@@ -1,0 +1,55 @@
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import rlcourse
+from rlcourse.video import MujocoFrames, rollout_frames, save_video
+
+BALL_XML = """<mujoco><visual><global offwidth="64" offheight="48"/></visual><worldbody>
+<light pos="0 0 3" castshadow="true"/><geom type="plane" size="1 1 .1"/>
+<body pos="0 0 .5"><freejoint/><geom type="sphere" size=".1" rgba="1 0 0 1"/></body></worldbody></mujoco>"""
+
+
+def test_mujoco_frames_follow_the_simulation_and_leave_the_model_alone():
+    model = mujoco.MjModel.from_xml_string(BALL_XML)
+    data = mujoco.MjData(model)
+    with MujocoFrames(model, height=48, width=64) as video:
+        for _ in range(3):
+            for _ in range(50):
+                mujoco.mj_step(model, data)
+            video.capture(data)
+    assert len(video.frames) == 3
+    assert all(f.shape == (48, 64, 3) and f.dtype == np.uint8 for f in video.frames)
+    assert not np.array_equal(video.frames[0], video.frames[-1])  # the ball fell
+    assert model.light_castshadow[0] == 1  # shadows were turned off on a copy only
+
+
+def test_rollout_frames_of_a_gymnasium_env_are_repeatable():
+    env = gym.make("InvertedPendulum-v5", render_mode="rgb_array", width=64, height=48)
+    a = rollout_frames(env, max_steps=20, seed=3)
+    b = rollout_frames(env, max_steps=20, seed=3)
+    assert 2 <= len(a) <= 21 and a[0].shape == (48, 64, 3)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_rollout_frames_needs_rgb_array():
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        rollout_frames(gym.make("InvertedPendulum-v5"), max_steps=2)
+
+
+def test_show_video_rejects_frames_that_are_not_images():
+    with pytest.raises(ValueError, match="no frames"):
+        rlcourse.show_video([])
+    with pytest.raises(ValueError, match=r"\(height, width, 3\) uint8"):
+        rlcourse.show_video([np.zeros((4, 4), np.float32)])
+
+
+def test_a_short_clip_is_small(tmp_path):
+    rng = np.random.default_rng(0)
+    frames = [np.full((240, 320, 3), 40, np.uint8) for _ in range(60)]
+    for i, frame in enumerate(frames):  # a moving square
+        frame[100:140, 5 * i:5 * i + 40] = (200, 50, 50)
+    path = save_video(frames, tmp_path / "clip.mp4", fps=30)
+    assert 0 < path.stat().st_size < 150_000
+    del rng
