@@ -89,7 +89,9 @@ def _median_range(values: list, unit: str = "", integer: bool = False) -> str:
     numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if not numbers:
         return ", ".join(map(str, values))
-    fmt = (lambda v: f"{v:,.0f}") if integer else (lambda v: f"{v:.3g}")
+    def fmt(value: float) -> str:
+        return f"{value:,.0f}" if integer or abs(value) >= 100 else f"{value:.3g}"
+
     median = statistics.median(numbers)
     if min(numbers) == max(numbers):
         return f"{fmt(median)}{unit}"
