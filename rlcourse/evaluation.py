@@ -39,6 +39,8 @@ def evaluate(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], episodes:
     Args:
         env: a Gymnasium env (single, not vectorised).
         policy: maps one observation to one action (a deterministic policy for evaluation).
+            A policy with a ``reset()`` method (one that remembers, e.g. the previous frame)
+            has it called at the start of every episode.
         episodes: how many episodes; episode ``i`` is reset with ``seed + i``.
         seed: the first episode's seed, so the same seed gives the same episodes.
         max_steps: cut each episode after this many steps (None: run to termination/truncation).
@@ -52,6 +54,8 @@ def evaluate(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], episodes:
     reports_success = False
     for episode in range(episodes):
         obs, info = env.reset(seed=seed + episode)
+        if hasattr(policy, "reset"):
+            policy.reset()
         total, steps, done = 0.0, 0, False
         while not done:
             action = as_valid_action(env.action_space, policy(obs))

@@ -179,6 +179,21 @@ def log_scalar_series(recording: rr.RecordingStream, series: Mapping[str, np.nda
                                columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
 
 
+def log_images(recording: rr.RecordingStream, entity: str, images, times: np.ndarray | list[float],
+               jpeg_quality: int | None = None) -> None:
+    """Log a sequence of images, each (H, W) or (H, W, 3) uint8, at ``times`` (T,) seconds.
+
+    ``jpeg_quality`` (1-100) compresses each image, which keeps long clips of screens small
+    (a 210x160 game screen is about 100 kB raw, a few kB as JPEG); None stores them exactly.
+    """
+    if len(images) != len(times):
+        raise ValueError(f"log_images: {len(images)} images but {len(times)} times")
+    for time_s, image in zip(times, images):
+        recording.set_time(TIMELINE, duration=float(time_s))
+        picture = rr.Image(np.asarray(image))
+        recording.log(entity, picture.compress(jpeg_quality) if jpeg_quality else picture)
+
+
 def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480):
     """Show a saved ``.rrd`` file in an inline Rerun viewer (works offline; see the module docstring).
 

@@ -88,7 +88,8 @@ def rollout_frames(env, policy: Callable[[np.ndarray], np.ndarray] | None = None
 
     Args:
         env: a Gymnasium env made with ``render_mode="rgb_array"``.
-        policy: maps an observation to an action; None samples random actions.
+        policy: maps an observation to an action; None samples random actions. Its
+            ``reset()`` method, if it has one, is called after ``env.reset``.
         max_steps: stop after this many steps even if the episode goes on.
         seed: passed to ``env.reset``; the random policy uses the action space seeded with it.
         frame_every: keep one frame every this many steps (smaller clips for long episodes).
@@ -105,6 +106,8 @@ def rollout_frames(env, policy: Callable[[np.ndarray], np.ndarray] | None = None
     if model is not None and hasattr(model, "light_castshadow"):
         make_fast_to_render(model)
     obs, _ = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
     if policy is None and seed is not None:
         env.action_space.seed(seed)
     frames = [_render(env)]

@@ -70,3 +70,19 @@ def test_torch_and_numpy_outputs_are_accepted():
 def test_zero_episodes_is_refused():
     with pytest.raises(ValueError, match="at least 1"):
         rlcourse.evaluate(CoinEnv(), lambda obs: 0, episodes=0)
+
+
+def test_a_policy_with_memory_is_reset_at_every_episode():
+    class CountingPolicy:
+        def __init__(self):
+            self.resets = 0
+
+        def reset(self):
+            self.resets += 1
+
+        def __call__(self, obs):
+            return 0
+
+    policy = CountingPolicy()
+    rlcourse.evaluate(CoinEnv(), policy, episodes=3)
+    assert policy.resets == 3

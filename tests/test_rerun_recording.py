@@ -53,3 +53,20 @@ def test_show_rrd_outside_a_notebook_says_how_to_open_the_file(tmp_path, capsys)
     (tmp_path / "a.rrd").write_bytes(b"x")
     show_rrd(tmp_path / "a.rrd")
     assert "--bind 127.0.0.1" in capsys.readouterr().out
+
+
+def test_images_are_logged_on_the_timeline_and_compress(tmp_path):
+    from rlcourse.rerun_recording import log_images, new_recording
+
+    rng = np.random.default_rng(0)
+    smooth = np.linspace(0, 255, 210 * 160 * 3).reshape(210, 160, 3)
+    frames = [(smooth + rng.normal(0, 8, smooth.shape)).clip(0, 255).astype(np.uint8) for _ in range(10)]
+    sizes = {}
+    for quality in (None, 80):
+        recording = new_recording("images")
+        memory = recording.memory_recording()
+        log_images(recording, "game/screen", frames, np.arange(10) / 30, jpeg_quality=quality)
+        sizes[quality] = len(memory.drain_as_bytes())
+    assert sizes[80] < sizes[None] / 5
+    with pytest.raises(ValueError, match="10 images but 3 times"):
+        log_images(new_recording("x"), "a", frames, [0, 1, 2])
