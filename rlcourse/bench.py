@@ -4,6 +4,7 @@ Usage::
 
     python -m rlcourse.bench                      # every lesson, seed 0
     python -m rlcourse.bench 00 01 --seeds 0 1 2  # chosen lessons and seeds
+    python -m rlcourse.bench 01 --seeds 0 1 --jobs 2  # two runs at once, one core each
     python -m rlcourse.bench --table-only --readme # re-print the table from results/, update README
 
 Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
@@ -19,6 +20,7 @@ import os
 import statistics
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from rlcourse.paths import REPO_ROOT
@@ -43,24 +45,22 @@ def lesson_notebooks(lessons: list[str] | None = None) -> list[Path]:
     return chosen
 
 
-def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int) -> float:
-    """Execute one solution notebook at full budget; return its wall time in seconds."""
+def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int, threads: int | None = None) -> float:
+    """Execute one solution notebook at full budget; return its wall time in seconds.
+
+    The kernel gets ``RLCOURSE_QUICK=0``, ``RLCOURSE_SEED`` and ``RLCOURSE_RESULTS_DIR`` in its
+    own environment (so several can run at once); ``threads`` caps torch's and OpenMP's threads.
+    """
     import nbclient
     import nbformat
 
     notebook = nbformat.read(path, as_version=4)
-    saved = {k: os.environ.get(k) for k in ("RLCOURSE_QUICK", "RLCOURSE_SEED", RESULTS_VARIABLE)}
-    os.environ.update(RLCOURSE_QUICK="0", RLCOURSE_SEED=str(seed), **{RESULTS_VARIABLE: str(results_dir)})
+    env = dict(os.environ, RLCOURSE_QUICK="0", RLCOURSE_SEED=str(seed), **{RESULTS_VARIABLE: str(results_dir)})
+    if threads is not None:
+        env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
     start = time.perf_counter()
-    try:
-        nbclient.NotebookClient(notebook, timeout=timeout_s, kernel_name="python3",
-                                resources={"metadata": {"path": str(path.parent)}}).execute()
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+    nbclient.NotebookClient(notebook, timeout=timeout_s, kernel_name="python3",
+                            resources={"metadata": {"path": str(path.parent)}}).execute(env=env)
     return time.perf_counter() - start
 
 
@@ -112,17 +112,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("lessons", nargs="*", help="lesson numbers such as 00 01 (default: all)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds (default: 0)")
     parser.add_argument("--timeout", type=int, default=3600, help="seconds allowed per notebook cell")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="runs at once (each then gets cpus/jobs threads; wall times are per run)")
     parser.add_argument("--results-dir", type=Path, default=REPO_ROOT / "results")
     parser.add_argument("--table-only", action="store_true", help="do not run; tabulate what results/ holds")
     parser.add_argument("--readme", action="store_true", help="also write the table into README.md")
     args = parser.parse_args(argv)
     args.results_dir.mkdir(parents=True, exist_ok=True)
     if not args.table_only:
-        for path in lesson_notebooks(args.lessons):
-            for seed in args.seeds:
-                print(f"running {path.name} at full budget, seed {seed} ...", flush=True)
-                seconds = run_notebook(path, seed, args.results_dir, args.timeout)
-                print(f"  done in {seconds:.0f} s", flush=True)
+        runs = [(path, seed) for path in lesson_notebooks(args.lessons) for seed in args.seeds]
+        threads = max(1, (os.cpu_count() or 1) // args.jobs) if args.jobs > 1 else None
+
+        def run(job: tuple[Path, int]) -> None:
+            path, seed = job
+            print(f"running {path.name} at full budget, seed {seed} ...", flush=True)
+            seconds = run_notebook(path, seed, args.results_dir, args.timeout, threads)
+            print(f"  {path.name} seed {seed} done in {seconds:.0f} s", flush=True)
+
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            list(pool.map(run, runs))
     table = results_table(read_results(args.results_dir))
     print(table)
     if args.readme:
