@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import matplotlib.pyplot as plt
@@ -31,16 +32,20 @@ def plot_learning_curve(x: Sequence[float], returns, *, label: str | None = None
         raise ValueError(f"returns must be (T,) or (runs, T) with T = len(x) = {len(x)}, got shape {values.shape}")
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 3.5))
-    mean = np.nanmean(values, axis=0)
+    with warnings.catch_warnings():  # a point where every run is NaN (nothing measured yet) stays a gap
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(values, axis=0)
     (line,) = ax.plot(x, mean, label=label, color=color)
     if values.shape[0] > 1 and band != "none":
-        if band == "std":
-            spread = np.nanstd(values, axis=0)
-            low, high = mean - spread, mean + spread
-        elif band == "minmax":
-            low, high = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
-        else:
+        if band not in ("std", "minmax"):
             raise ValueError(f"band must be 'std', 'minmax' or 'none', got {band!r}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            if band == "std":
+                spread = np.nanstd(values, axis=0)
+                low, high = mean - spread, mean + spread
+            else:
+                low, high = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
         ax.fill_between(x, low, high, color=line.get_color(), alpha=0.25, linewidth=0)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)

@@ -29,3 +29,12 @@ def test_live_curve_collects_points_outside_a_notebook():
     fig = curve.close()
     assert curve.y == [0, 1, 4, 9, 16]
     assert list(fig.axes[0].get_lines()[0].get_ydata()) == [0, 1, 4, 9, 16]
+
+
+def test_nan_points_are_gaps_without_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ax = plot_learning_curve([0, 1, 2], [[np.nan, 1, 2], [np.nan, 3, 4]])
+    assert np.isnan(ax.get_lines()[0].get_ydata()[0])
