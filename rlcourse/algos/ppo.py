@@ -1,0 +1,575 @@
+"""Proximal Policy Optimization (PPO) for continuous actions: the reference implementation of lesson 03.
+
+Lessons 04 and 05 import it. Read top to bottom, in CleanRL's order: the configuration, the
+running normaliser, the agent (a Gaussian actor and a critic), generalized advantage
+estimation, the three losses, one PPO update, then the training loop and checkpoints.
+
+Symbols: ``T`` steps per env in one rollout, ``N`` envs stepped together, ``B = T * N``,
+``D`` observation size, ``A`` action size.
+
+Gymnasium 1.x vector envs reset an env that ended an episode on the *next* call to ``step``
+(autoreset mode "next-step"): that call ignores the action, returns the first observation
+of the new episode with reward 0, and is no transition of the MDP. :func:`train` keeps such
+steps in the rollout (so arrays stay (T, N)) but masks them out of every loss. The upside:
+an episode's final observation is the input of the step after it, so its value ``V`` is
+computed anyway and bootstraps a truncated episode for free (see
+:func:`generalized_advantage_estimates`). "same-step" vector envs work too.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+from torch.distributions import Normal
+
+from rlcourse.checkpoints import load_checkpoint, save_checkpoint
+from rlcourse.progress import progress_bar
+
+
+@dataclass
+class PPOConfig:
+    """PPO's hyperparameters (CleanRL's names and, where not said otherwise, its defaults)."""
+
+    num_envs: int = 16
+    """envs stepped together (a SyncVectorEnv of them when ``train`` is given a make_env)"""
+    num_steps: int = 256
+    """steps per env per rollout: one update uses B = num_envs * num_steps transitions"""
+    learning_rate: float = 3e-4
+    """Adam's step size at the start"""
+    anneal_lr: bool = True
+    """decay the learning rate linearly to 0 over the budget (steps or seconds, whichever runs out first)"""
+    gamma: float = 0.99
+    """discount factor"""
+    gae_lambda: float = 0.95
+    """GAE's lambda: 0 is one-step TD (low variance, biased), 1 is Monte Carlo (unbiased, noisy)"""
+    update_epochs: int = 10
+    """passes over the rollout per update"""
+    num_minibatches: int = 16
+    """minibatches per pass (each about B / num_minibatches transitions)"""
+    clip_coef: float = 0.2
+    """the surrogate clips the probability ratio to [1 - clip_coef, 1 + clip_coef]"""
+    clip_value_loss: bool = True
+    """clip the value's change per update to +-clip_coef too (PPO's original code does)"""
+    ent_coef: float = 0.0
+    """weight of the entropy bonus (more: more exploration)"""
+    vf_coef: float = 0.5
+    """weight of the value loss"""
+    max_grad_norm: float = 0.5
+    """gradients are rescaled to at most this global norm"""
+    target_kl: float | None = None
+    """stop an update's epochs early when the approximate KL passes this (None: never)"""
+    normalize_advantages: bool = True
+    """standardise advantages per minibatch"""
+    normalize_observations: bool = True
+    """standardise observations with running statistics (saved with the agent)"""
+    normalize_rewards: bool = True
+    """divide rewards by a running std of the discounted return (CleanRL's NormalizeReward)"""
+    observation_clip: float = 10.0
+    """normalised observations are clipped to +- this"""
+    reward_clip: float = 10.0
+    """scaled rewards are clipped to +- this"""
+    hidden_sizes: tuple[int, ...] = (128, 128)
+    """hidden layers of the actor and of the critic (tanh)"""
+    init_log_std: float = 0.0
+    """log standard deviation of the Gaussian policy at the start (a learned parameter)"""
+
+
+# ---- running normalisation ---------------------------------------------------------------
+class RunningMeanStd(nn.Module):
+    """Mean and (population) variance of everything seen so far, updated a batch at a time.
+
+    Kept as buffers, so they are part of ``state_dict`` and saved with the agent: a policy
+    trained on normalised observations is useless without the statistics it saw.
+    """
+
+    def __init__(self, shape: tuple[int, ...] = ()):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, batch: torch.Tensor | np.ndarray) -> None:
+        """Fold in a batch of shape (B, *shape) (Chan et al.'s parallel algorithm)."""
+        batch = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, *self.mean.shape)
+        batch_mean, batch_var, n = batch.mean(0), batch.var(0, unbiased=False), batch.shape[0]
+        if self.count == 0:
+            self.mean.copy_(batch_mean)
+            self.var.copy_(batch_var)
+            self.count.fill_(n)
+            return
+        total = self.count + n
+        delta = batch_mean - self.mean
+        self.mean += delta * n / total
+        m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / total
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def normalize(self, x: torch.Tensor, clip: float | None = None, eps: float = 1e-8) -> torch.Tensor:
+        """(x - mean) / sqrt(var + eps), clipped to +-clip; float32 like ``x``."""
+        out = ((x - self.mean) / torch.sqrt(self.var + eps)).to(torch.float32)
+        return out.clamp(-clip, clip) if clip is not None else out
+
+
+class RewardScaler:
+    """Divides rewards by a running std of each env's discounted return (not of the rewards).
+
+    Keeps the value targets near unit scale whatever the reward's units, without shifting
+    the rewards (a shift would change which behaviour is optimal when episodes can end).
+    """
+
+    def __init__(self, num_envs: int, gamma: float, clip: float = 10.0):
+        self.gamma, self.clip = gamma, clip
+        self.discounted_return = np.zeros(num_envs)
+        self.rms = RunningMeanStd(())
+
+    def __call__(self, rewards: np.ndarray, episode_ended: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """(N,) raw rewards -> (N,) scaled; ``valid`` False marks autoreset steps (left as 0)."""
+        self.discounted_return = np.where(valid, self.discounted_return * self.gamma + rewards, 0.0)
+        if valid.any():
+            self.rms.update(self.discounted_return[valid])
+        scaled = rewards / np.sqrt(self.rms.var.item() + 1e-8)
+        self.discounted_return[episode_ended] = 0.0
+        return np.clip(scaled, -self.clip, self.clip) * valid
+
+
+# ---- the agent ---------------------------------------------------------------------------
+def mlp(sizes: list[int], output_std: float) -> nn.Sequential:
+    """Linear layers of ``sizes`` with tanh between them, orthogonally initialised (CleanRL's ``layer_init``).
+
+    The last layer is scaled by ``output_std``: 0.01 for the actor (start near a zero mean
+    action), 1 for the critic.
+    """
+    layers: list[nn.Module] = []
+    for k, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+        last = k == len(sizes) - 2
+        layer = nn.Linear(n_in, n_out)
+        nn.init.orthogonal_(layer.weight, output_std if last else np.sqrt(2))
+        nn.init.zeros_(layer.bias)
+        layers += [layer] if last else [layer, nn.Tanh()]
+    return nn.Sequential(*layers)
+
+
+class Agent(nn.Module):
+    """A Gaussian policy pi(a|s) = N(mu(s), diag(sigma^2)) and a value function V(s), two MLPs.
+
+    The observation normaliser lives inside the agent (``obs_rms``), so saving the agent
+    saves the statistics its networks were trained with. ``policy`` takes raw observations.
+
+    Args:
+        observation_size: D.
+        action_low, action_high: (A,) the action space's bounds; actions are clipped to them.
+        hidden_sizes: hidden layers of each network.
+        normalize_observations: standardise inputs with ``obs_rms`` (else pass them through).
+        observation_clip: clip normalised inputs to +- this.
+        init_log_std: the policy's log sigma at the start (state independent, learned).
+    """
+
+    def __init__(self, observation_size: int, action_low: np.ndarray, action_high: np.ndarray,
+                 hidden_sizes: tuple[int, ...] = (128, 128), normalize_observations: bool = True,
+                 observation_clip: float = 10.0, init_log_std: float = 0.0):
+        super().__init__()
+        action_size = len(action_low)
+        self.obs_rms = RunningMeanStd((observation_size,))
+        self.actor_mean = mlp([observation_size, *hidden_sizes, action_size], output_std=0.01)
+        self.actor_log_std = nn.Parameter(torch.full((action_size,), float(init_log_std)))
+        self.critic = mlp([observation_size, *hidden_sizes, 1], output_std=1.0)
+        self.register_buffer("action_low", torch.as_tensor(action_low, dtype=torch.float32))
+        self.register_buffer("action_high", torch.as_tensor(action_high, dtype=torch.float32))
+        self.register_buffer("normalizes", torch.tensor(bool(normalize_observations)))
+        self.register_buffer("observation_clip", torch.tensor(float(observation_clip)))
+
+    def normalize(self, observations: torch.Tensor | np.ndarray, update: bool = False) -> torch.Tensor:
+        """Raw observations (B, D) -> network inputs (B, D); ``update`` first folds them into the statistics."""
+        observations = torch.as_tensor(np.asarray(observations), dtype=torch.float32)
+        if not self.normalizes:
+            return observations
+        if update:
+            self.obs_rms.update(observations)
+        return self.obs_rms.normalize(observations, clip=float(self.observation_clip))
+
+    def distribution(self, inputs: torch.Tensor) -> Normal:
+        """The policy for normalised inputs (B, D): a Normal with mean and std of shape (B, A)."""
+        mean = self.actor_mean(inputs)
+        return Normal(mean, self.actor_log_std.exp().expand_as(mean))
+
+    def value(self, inputs: torch.Tensor) -> torch.Tensor:
+        """V(s) for normalised inputs (B, D) -> (B,)."""
+        return self.critic(inputs).squeeze(-1)
+
+    @torch.no_grad()
+    def policy(self, observation: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """Raw observation (D,) or (B, D) -> action (A,) or (B, A), clipped to the bounds.
+
+        Deterministic (the mean action) by default, as for evaluation and videos.
+        """
+        single = np.ndim(observation) == 1
+        inputs = self.normalize(np.atleast_2d(observation))
+        dist = self.distribution(inputs)
+        action = dist.mean if deterministic else dist.sample()
+        action = torch.maximum(torch.minimum(action, self.action_high), self.action_low).numpy()
+        return action[0] if single else action
+
+
+# ---- advantages and losses ---------------------------------------------------------------
+def generalized_advantage_estimates(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray,
+                                    truncated: np.ndarray, last_value: np.ndarray, gamma: float = 0.99,
+                                    lam: float = 0.95) -> np.ndarray:
+    """GAE(gamma, lambda) advantages of a rollout, computed backwards in time.
+
+        delta_t = r_t + gamma * (1 - terminated_t) * V(s_{t+1}) - V(s_t)
+        A_t     = delta_t + gamma * lam * (1 - terminated_t) * (1 - truncated_t) * A_{t+1}
+
+    A terminated episode has no future (its next value is 0); a *truncated* one does (the
+    time limit is not part of the task), so it bootstraps from V of its final observation,
+    but the sum stops there: the next row belongs to another episode.
+
+    Args:
+        rewards: (T, ...) r_t, the reward of step t (``...``: any env dimensions, e.g. N).
+        values: (T, ...) V(s_t), the value of the observation step t acted on.
+        terminated, truncated: (T, ...) bool, whether step t ended its episode either way.
+        last_value: (...) V of the observation returned by the last step.
+        gamma, lam: discount and GAE's lambda.
+
+    ``values[t + 1]`` (or ``last_value``) must be V of the observation *step t returned*,
+    the final observation where step t ended an episode. With Gymnasium's next-step
+    autoreset it is: the following row is the reset step, which acted on that final
+    observation; the advantage computed for that row is meaningless and must be masked out.
+
+    Returns:
+        (T, ...) float advantages; the value targets are ``advantages + values``.
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    not_terminal = 1.0 - np.asarray(terminated, dtype=np.float64)
+    continues = not_terminal * (1.0 - np.asarray(truncated, dtype=np.float64))
+    next_values = np.concatenate([values[1:], np.asarray(last_value, dtype=np.float64)[None]], axis=0)
+    advantages = np.zeros_like(rewards)
+    running = np.zeros_like(rewards[0])
+    for t in reversed(range(len(rewards))):
+        delta = rewards[t] + gamma * not_terminal[t] * next_values[t] - values[t]
+        running = delta + gamma * lam * continues[t] * running
+        advantages[t] = running
+    return advantages
+
+
+def clipped_surrogate_loss(new_log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
+                           clip_coef: float = 0.2) -> torch.Tensor:
+    """PPO's policy loss: -mean(min(ratio * A, clip(ratio, 1 - eps, 1 + eps) * A)), ratio = pi_new / pi_old.
+
+    Args:
+        new_log_prob: (B,) log pi(a|s) under the policy being updated.
+        old_log_prob: (B,) log pi(a|s) under the policy that collected the data.
+        advantages: (B,) A(s, a).
+
+    Returns:
+        A scalar tensor. Where the ratio is already outside the clip range in the direction
+        that A favours, the gradient is zero: one update cannot move the policy far.
+    """
+    ratio = torch.exp(new_log_prob - old_log_prob)
+    unclipped = ratio * advantages
+    clipped = torch.clamp(ratio, 1.0 - clip_coef, 1.0 + clip_coef) * advantages
+    return -torch.min(unclipped, clipped).mean()
+
+
+def value_loss(new_values: torch.Tensor, old_values: torch.Tensor, returns: torch.Tensor,
+               clip_coef: float | None = 0.2) -> torch.Tensor:
+    """0.5 * mean squared error of V against the targets, optionally clipped as PPO's code does.
+
+    Clipped: the new value may move at most ``clip_coef`` from the old one before the error
+    stops giving a gradient; the loss is the larger of the clipped and unclipped errors.
+
+    Args:
+        new_values: (B,) V(s) now.
+        old_values: (B,) V(s) when the data was collected.
+        returns: (B,) the targets, advantages + old values.
+        clip_coef: None for the plain squared error.
+    """
+    unclipped = (new_values - returns) ** 2
+    if clip_coef is None:
+        return 0.5 * unclipped.mean()
+    clipped_values = old_values + torch.clamp(new_values - old_values, -clip_coef, clip_coef)
+    return 0.5 * torch.max(unclipped, (clipped_values - returns) ** 2).mean()
+
+
+# ---- one update --------------------------------------------------------------------------
+@dataclass
+class Batch:
+    """The valid transitions of a rollout, flattened to (B_valid, ...), inputs already normalised."""
+
+    inputs: torch.Tensor  # (B, D)
+    actions: torch.Tensor  # (B, A), as sampled (before clipping to the action space)
+    log_probs: torch.Tensor  # (B,)
+    values: torch.Tensor  # (B,)
+    advantages: torch.Tensor  # (B,)
+    returns: torch.Tensor  # (B,)
+
+
+def ppo_update(agent: Agent, optimizer: torch.optim.Optimizer, batch: Batch, config: PPOConfig,
+               generator: np.random.Generator) -> dict[str, float]:
+    """``update_epochs`` passes of minibatch gradient steps on the PPO loss.
+
+    loss = clipped surrogate - ent_coef * entropy + vf_coef * value loss
+
+    Returns:
+        Means over the minibatches: policy_loss, value_loss, entropy, approx_kl (of the last
+        epoch), clip_fraction (the share of ratios outside the clip range).
+    """
+    size = len(batch.returns)
+    minibatch = max(1, size // config.num_minibatches)
+    stats: dict[str, list[float]] = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [],
+                                     "clip_fraction": []}
+    for _ in range(config.update_epochs):
+        order = generator.permutation(size)
+        kls = []
+        for start in range(0, size - minibatch + 1, minibatch):
+            idx = torch.as_tensor(order[start:start + minibatch])
+            dist = agent.distribution(batch.inputs[idx])
+            new_log_prob = dist.log_prob(batch.actions[idx]).sum(-1)
+            entropy = dist.entropy().sum(-1).mean()
+            advantages = batch.advantages[idx]
+            if config.normalize_advantages and len(idx) > 1:
+                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+            pg_loss = clipped_surrogate_loss(new_log_prob, batch.log_probs[idx], advantages, config.clip_coef)
+            v_loss = value_loss(agent.value(batch.inputs[idx]), batch.values[idx], batch.returns[idx],
+                                config.clip_coef if config.clip_value_loss else None)
+            loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+            optimizer.step()
+            with torch.no_grad():
+                log_ratio = new_log_prob - batch.log_probs[idx]
+                kls.append(((log_ratio.exp() - 1) - log_ratio).mean().item())  # low-variance KL estimate
+                stats["clip_fraction"].append(((log_ratio.exp() - 1).abs() > config.clip_coef).float().mean().item())
+            stats["policy_loss"].append(pg_loss.item())
+            stats["value_loss"].append(v_loss.item())
+            stats["entropy"].append(entropy.item())
+        stats["approx_kl"] = kls
+        if config.target_kl is not None and np.mean(kls) > config.target_kl:
+            break
+    return {name: float(np.mean(values)) if values else float("nan") for name, values in stats.items()}
+
+
+# ---- training ----------------------------------------------------------------------------
+@dataclass
+class History:
+    """One row per update. Episode numbers are over the episodes that ended in that update's rollout."""
+
+    env_steps: list[int] = field(default_factory=list)
+    wall_time_s: list[float] = field(default_factory=list)
+    mean_return: list[float] = field(default_factory=list)  # NaN where no episode ended
+    success_rate: list[float] = field(default_factory=list)  # from info["is_success"]; NaN if not reported
+    collision_rate: list[float] = field(default_factory=list)  # from info["collision"]; NaN if not reported
+    mean_length: list[float] = field(default_factory=list)
+    episodes: list[int] = field(default_factory=list)
+    learning_rate: list[float] = field(default_factory=list)
+    policy_loss: list[float] = field(default_factory=list)
+    value_loss: list[float] = field(default_factory=list)
+    entropy: list[float] = field(default_factory=list)
+    approx_kl: list[float] = field(default_factory=list)
+    clip_fraction: list[float] = field(default_factory=list)
+    explained_variance: list[float] = field(default_factory=list)
+
+    def add(self, **row: float) -> None:
+        for name, value in row.items():
+            getattr(self, name).append(value)
+
+    def last(self) -> dict[str, float]:
+        """The latest row as a dict."""
+        return {name: values[-1] for name, values in asdict(self).items() if values}
+
+    def as_dict(self) -> dict[str, list]:
+        return asdict(self)
+
+
+def make_vector_env(make_env: Callable[[], gym.Env], num_envs: int) -> gym.vector.SyncVectorEnv:
+    """``num_envs`` copies of ``make_env()`` stepped one after another in this process (next-step autoreset)."""
+    return gym.vector.SyncVectorEnv([make_env for _ in range(num_envs)])
+
+
+def _ended_info(info: dict, key: str, ended: np.ndarray) -> np.ndarray | None:
+    """The values of a vector env's ``info[key]`` for the envs where ``ended``, or None if not reported."""
+    if key not in info:
+        return None
+    mask = info.get(f"_{key}", np.ones(len(ended), dtype=bool))
+    if not np.all(mask[ended]):
+        return None
+    return np.asarray(info[key])[ended].astype(np.float64)
+
+
+def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig | None = None, seed: int = 0,
+          total_steps: int = 1_000_000, *, max_seconds: float | None = None, agent: Agent | None = None,
+          callback: Callable[[History], None] | None = None, progress: bool = True,
+          description: str = "PPO") -> tuple[Agent, History]:
+    """Train a PPO agent for ``total_steps`` env steps (or ``max_seconds``, whichever comes first).
+
+    Args:
+        env: a function that makes one env (``num_envs`` copies run in a SyncVectorEnv) or a
+            vector env (its ``num_envs`` wins over the config's; next-step or same-step autoreset).
+        config: the hyperparameters (:class:`PPOConfig` defaults when None).
+        seed: seeds torch, the minibatch order and the envs (env i gets ``seed + i``).
+        total_steps: env steps in all, counting every env (autoreset steps included).
+        max_seconds: stop after the update that passes this wall time (None: no limit).
+        agent: continue training this agent (e.g. on a harder level) instead of a new one.
+        callback: called with the history after every update (a live plot, say).
+        progress: show a progress bar with the latest return and success rate.
+
+    Returns:
+        The agent (use ``agent.policy`` to act) and the :class:`History` of the updates.
+    """
+    config = config or PPOConfig()
+    envs = env if isinstance(env, gym.vector.VectorEnv) else make_vector_env(env, config.num_envs)
+    owns_envs = envs is not env
+    mode = envs.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
+    mode = gym.vector.AutoresetMode(mode) if isinstance(mode, str) else mode
+    if mode == gym.vector.AutoresetMode.DISABLED:
+        raise ValueError("train needs a vector env that resets itself: next-step or same-step autoreset")
+    same_step = mode == gym.vector.AutoresetMode.SAME_STEP
+    space = envs.single_action_space
+    if not isinstance(space, gym.spaces.Box):
+        raise ValueError(f"this PPO is for continuous (Box) actions, got {space}")
+    num_envs, num_steps = envs.num_envs, config.num_steps
+    obs_size = int(np.prod(envs.single_observation_space.shape))
+
+    torch.manual_seed(seed)
+    generator = np.random.default_rng(seed)
+    if agent is None:
+        agent = Agent(obs_size, space.low, space.high, config.hidden_sizes, config.normalize_observations,
+                      config.observation_clip, config.init_log_std)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5)
+    reward_scaler = RewardScaler(num_envs, config.gamma, config.reward_clip) if config.normalize_rewards else None
+    history = History()
+
+    inputs = torch.zeros((num_steps, num_envs, obs_size))
+    actions = torch.zeros((num_steps, num_envs, space.shape[0]))
+    log_probs = torch.zeros((num_steps, num_envs))
+    values = torch.zeros((num_steps, num_envs))
+    rewards = np.zeros((num_steps, num_envs))
+    terminated = np.zeros((num_steps, num_envs), dtype=bool)
+    truncated = np.zeros((num_steps, num_envs), dtype=bool)
+    valid = np.ones((num_steps, num_envs), dtype=bool)
+
+    observation, _ = envs.reset(seed=seed)
+    next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
+    resets_next = np.zeros(num_envs, dtype=bool)  # next-step mode: these envs' next step() is a reset
+    episode_return = np.zeros(num_envs)
+    episode_length = np.zeros(num_envs, dtype=int)
+    steps, start = 0, time.perf_counter()
+    bar = progress_bar(total_steps, description) if progress else None
+    try:
+        while steps < total_steps and (max_seconds is None or time.perf_counter() - start < max_seconds):
+            if config.anneal_lr:  # linear decay over whichever budget runs out first
+                used = steps / total_steps
+                if max_seconds is not None:
+                    used = max(used, (time.perf_counter() - start) / max_seconds)
+                optimizer.param_groups[0]["lr"] = config.learning_rate * max(1.0 - used, 0.0)
+            ended_returns, ended_lengths, successes, collisions = [], [], [], []
+
+            # -- collect a rollout: T steps of N envs --
+            for t in range(num_steps):
+                inputs[t] = next_inputs
+                valid[t] = ~resets_next
+                with torch.no_grad():
+                    dist = agent.distribution(next_inputs)
+                    action = dist.sample()
+                    log_probs[t] = dist.log_prob(action).sum(-1)
+                    values[t] = agent.value(next_inputs)
+                actions[t] = action
+                observation, reward, term, trunc, info = envs.step(np.clip(action.numpy(), space.low, space.high))
+                ended = term | trunc
+                reward = np.asarray(reward, dtype=np.float64)
+                episode_return += reward * valid[t]
+                episode_length += valid[t]
+                if reward_scaler is not None:
+                    rewards[t] = reward_scaler(reward, ended, valid[t])
+                else:
+                    rewards[t] = reward * valid[t]
+                terminated[t], truncated[t] = term, trunc
+                if same_step and trunc.any():
+                    # the returned observation already belongs to the next episode: bootstrap
+                    # the truncated step from its final observation here, then treat it as terminal
+                    final = np.stack([np.asarray(o, dtype=np.float32).reshape(-1) for o in info["final_obs"][trunc]])
+                    with torch.no_grad():
+                        rewards[t, trunc] += config.gamma * agent.value(agent.normalize(final)).numpy()
+                    terminated[t] |= trunc
+                    truncated[t] = False
+                if ended.any():
+                    ended_returns += episode_return[ended].tolist()
+                    ended_lengths += episode_length[ended].tolist()
+                    episode_info = info.get("final_info", info) if same_step else info
+                    for key, out in (("is_success", successes), ("collision", collisions)):
+                        got = _ended_info(episode_info, key, ended)
+                        if got is None and key == "is_success":
+                            got = _ended_info(episode_info, "success", ended)
+                        if got is not None:
+                            out += got.tolist()
+                    episode_return[ended] = 0.0
+                    episode_length[ended] = 0
+                resets_next = ended if not same_step else np.zeros(num_envs, dtype=bool)
+                next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
+            steps += num_steps * num_envs
+
+            # -- advantages, then the update on the valid transitions --
+            with torch.no_grad():
+                last_value = agent.value(next_inputs).numpy()
+            advantages = generalized_advantage_estimates(rewards, values.numpy(), terminated, truncated, last_value,
+                                                         config.gamma, config.gae_lambda)
+            returns = advantages + values.numpy()
+            keep = torch.as_tensor(valid.reshape(-1))
+            batch = Batch(inputs.reshape(-1, obs_size)[keep], actions.reshape(-1, space.shape[0])[keep],
+                          log_probs.reshape(-1)[keep], values.reshape(-1)[keep],
+                          torch.as_tensor(advantages.reshape(-1), dtype=torch.float32)[keep],
+                          torch.as_tensor(returns.reshape(-1), dtype=torch.float32)[keep])
+            stats = ppo_update(agent, optimizer, batch, config, generator)
+            target_var = batch.returns.var().item()
+            explained = float("nan") if target_var == 0 else 1 - (batch.returns - batch.values).var().item() / target_var
+
+            history.add(env_steps=steps, wall_time_s=time.perf_counter() - start,
+                        mean_return=float(np.mean(ended_returns)) if ended_returns else float("nan"),
+                        success_rate=float(np.mean(successes)) if successes else float("nan"),
+                        collision_rate=float(np.mean(collisions)) if collisions else float("nan"),
+                        mean_length=float(np.mean(ended_lengths)) if ended_lengths else float("nan"),
+                        episodes=len(ended_returns), learning_rate=optimizer.param_groups[0]["lr"],
+                        explained_variance=explained, **stats)
+            if bar is not None:
+                bar.update(num_steps * num_envs)
+                postfix = {"ret": f"{history.mean_return[-1]:.2f}"}
+                if successes:
+                    postfix["success"] = f"{100 * history.success_rate[-1]:.0f}%"
+                bar.set_postfix(postfix)
+            if callback is not None:
+                callback(history)
+    finally:
+        if bar is not None:
+            bar.close()
+        if owns_envs:
+            envs.close()
+    return agent, history
+
+
+# ---- checkpoints -------------------------------------------------------------------------
+def save_agent(agent: Agent, path: str | os.PathLike) -> Path:
+    """Write the agent's weights and observation statistics (a ``state_dict``, no pickle) atomically; returns the path."""
+    return save_checkpoint(agent, path)
+
+
+def load_agent(path: str | os.PathLike) -> Agent:
+    """Rebuild an :class:`Agent` from a file of :func:`save_agent`: the sizes are read off the weights."""
+    state = load_checkpoint(path)
+    layers = sorted((int(m.group(1)), state[key]) for key in state
+                    if (m := re.fullmatch(r"actor_mean\.(\d+)\.weight", key)))
+    hidden_sizes = tuple(int(weight.shape[0]) for _, weight in layers[:-1])
+    agent = Agent(int(state["obs_rms.mean"].shape[0]), state["action_low"].numpy(), state["action_high"].numpy(),
+                  hidden_sizes)
+    load_checkpoint(path, into=agent)
+    return agent

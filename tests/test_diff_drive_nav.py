@@ -1,0 +1,209 @@
+"""Checks of rlcourse/DiffDriveNav-v0: Gymnasium's contract, seeding, the lidar, the drive, rewards, levels."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import rlcourse  # noqa: F401  (sets MUJOCO_GL, registers rlcourse/DiffDriveNav-v0)
+from rlcourse.envs.diff_drive_nav import (
+    LEVELS,
+    ROBOT_RADIUS,
+    DiffDriveNavEnv,
+    Layout,
+    capsule_clearance,
+    navigation_reward,
+    wheel_speeds,
+)
+
+RAYS = 36
+DISTANCE, COS_BEARING, SIN_BEARING, SPEED, YAW_RATE = 36, 37, 38, 39, 40
+
+
+def empty_arena(robot_pose=(0.0, 0.0, 0.0), goal=(2.5, 2.5), obstacles=None) -> Layout:
+    return Layout(robot_pose=robot_pose, goal=goal, obstacles=obstacles or {})
+
+
+@pytest.mark.parametrize("level", ["default", "hard"])
+def test_passes_the_gymnasium_env_checker(level):
+    env = gym.make("rlcourse/DiffDriveNav-v0", level=level).unwrapped
+    check_env(env, skip_render_check=True)
+    assert env.observation_space.shape == (41,)
+    assert env.action_space.shape == (2,)
+    assert env.model.geom("bumper").size[0] == pytest.approx(ROBOT_RADIUS)  # the layouts' clearances use it
+
+
+def test_same_seed_same_trajectory_and_another_seed_another_layout():
+    def run(seed):
+        env = DiffDriveNavEnv()
+        obs, _ = env.reset(seed=seed)
+        actions = np.random.default_rng(0).uniform(-1, 1, size=(40, 2))
+        observations = [obs]
+        for action in actions:
+            obs, reward, terminated, truncated, _ = env.step(action)
+            observations.append(obs)
+            if terminated or truncated:
+                break
+        return env.layout, np.array(observations)
+
+    layout_a, obs_a = run(7)
+    layout_b, obs_b = run(7)
+    layout_c, _ = run(8)
+    assert layout_a == layout_b
+    np.testing.assert_array_equal(obs_a, obs_b)
+    assert layout_c != layout_a
+
+
+def test_lidar_reads_the_distance_to_the_arena_walls_and_to_a_post():
+    env = DiffDriveNavEnv(lidar_range=4.0)
+    obs, _ = env.reset(seed=0, options={"layout": empty_arena()})
+    ranges = obs[:RAYS] * 4.0
+    # the robot stands at the centre, heading +x; the walls' inner faces are 3 m away
+    np.testing.assert_allclose(ranges[[0, 9, 18, 27]], 3.0, atol=1e-4)  # ahead, left, behind, right
+    np.testing.assert_allclose(ranges[4], 3.0 / np.cos(np.radians(40)), atol=1e-4)  # 40 degrees: 3.92 m
+    assert ranges[5] == pytest.approx(3.0 / np.sin(np.radians(50)), abs=1e-4)
+    # 45 degrees would be 4.24 m: beyond the range, so capped at 1.0 (no ray points exactly there,
+    # but the readings near the corner directions at 30-60 degrees stay under the cap)
+    assert np.all(obs[:RAYS] <= 1.0) and np.all(obs[:RAYS] > 0.7)
+
+    radius = float(env.model.geom_size[env.model.body("post00").geomadr[0]][0])
+    obs, _ = env.reset(options={"layout": empty_arena(obstacles={"post00": (1.2, 0.0, 0.0)})})
+    assert obs[0] * 4.0 == pytest.approx(1.2 - radius, abs=1e-4)
+    assert obs[18] * 4.0 == pytest.approx(3.0, abs=1e-4)  # behind: still the wall
+
+    obs, _ = env.reset(options={"layout": empty_arena(robot_pose=(0.0, 0.0, np.pi / 2))})
+    assert obs[DISTANCE] == pytest.approx(np.hypot(2.5, 2.5), abs=1e-5)
+    # heading +y, the goal is at 45 degrees to the right
+    assert obs[COS_BEARING] == pytest.approx(np.cos(np.radians(-45)), abs=1e-5)
+    assert obs[SIN_BEARING] == pytest.approx(np.sin(np.radians(-45)), abs=1e-5)
+
+
+def test_driving_straight_at_the_goal_earns_progress_and_reaches_it():
+    env = DiffDriveNavEnv()
+    obs, _ = env.reset(seed=0, options={"layout": empty_arena(robot_pose=(-2.0, 0.5, 0.0), goal=(1.0, 0.5))})
+    progress, info = [], {}
+    for step in range(100):
+        obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        progress.append(info["reward_progress"])
+        assert reward == pytest.approx(sum(info[f"reward_{k}"] for k in ("progress", "step", "collision", "goal")))
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    assert info["is_success"] and not info["collision"]
+    assert info["reward_goal"] == 5.0
+    assert all(p > 0 for p in progress[1:])  # every step after the first moves toward the goal
+    assert sum(progress) == pytest.approx(5.0 * (3.0 - info["goal_distance"]), abs=1e-3)
+    # at full speed forward the robot drives close to max_linear_speed (0.5 m/s): 3 m in about 6 s
+    assert 50 <= step + 1 <= 75
+    assert obs[SPEED] == pytest.approx(0.5, abs=0.05)
+
+
+def test_turning_in_place_turns_counter_clockwise_without_driving_away():
+    env = DiffDriveNavEnv()
+    env.reset(options={"layout": empty_arena()})
+    for _ in range(20):
+        obs, *_ = env.step(np.array([0.0, 1.0]))
+    x, y, heading = env.robot_pose()
+    assert obs[YAW_RATE] == pytest.approx(2.0, abs=0.2)  # max_angular_speed
+    assert np.hypot(x, y) < 0.02
+    assert heading != pytest.approx(0.0, abs=0.5)
+
+
+def test_a_collision_ends_the_episode_with_the_penalty():
+    env = DiffDriveNavEnv(collision_reward=-7.0)
+    env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.8, 0.0, 0.0)})})
+    for step in range(40):
+        obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
+        if terminated:
+            break
+    assert terminated and info["collision"] and not info["is_success"]
+    assert info["reward_collision"] == -7.0 and info["reward_goal"] == 0.0
+    assert reward < -6.0
+    assert obs[0] * 4.0 < ROBOT_RADIUS + 0.05  # the ray straight ahead sees the post at the bumper
+
+
+def test_the_robot_stops_at_the_arena_wall_as_a_collision():
+    env = DiffDriveNavEnv()
+    env.reset(options={"layout": empty_arena(robot_pose=(2.0, 0.0, 0.0), goal=(-2.0, 0.0))})
+    for _ in range(40):
+        *_, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
+        if terminated:
+            break
+    assert info["collision"]
+
+
+def test_truncation_after_max_episode_steps():
+    env = DiffDriveNavEnv(max_episode_steps=5)
+    env.reset(options={"layout": empty_arena()})
+    for step in range(5):
+        _, _, terminated, truncated, _ = env.step(np.zeros(2))
+        assert not terminated
+        assert truncated == (step == 4)
+
+
+def test_reward_terms_and_weights():
+    weights = dict(progress_reward_weight=2.0, step_reward=-0.1, collision_reward=-3.0, goal_reward=4.0)
+    assert navigation_reward(2.0, 1.5, False, False, **weights) == {"progress": 1.0, "step": -0.1,
+                                                                   "collision": 0.0, "goal": 0.0}
+    assert navigation_reward(1.0, 1.2, True, False, **weights)["collision"] == -3.0
+    assert navigation_reward(0.4, 0.2, False, True, **weights)["goal"] == 4.0
+    assert navigation_reward(0.4, 0.2, True, True, **weights)["goal"] == 0.0  # a crash is no success
+    env = DiffDriveNavEnv(progress_reward_weight=0.0, step_reward=0.0)
+    env.reset(options={"layout": empty_arena(robot_pose=(-1.0, 0.0, 0.0), goal=(1.0, 0.0))})
+    _, reward, *_ = env.step(np.array([1.0, 0.0]))
+    assert reward == 0.0
+
+
+def test_wheel_speeds_of_the_differential_drive():
+    assert wheel_speeds(0.5, 0.0, 0.3, 0.05) == pytest.approx((10.0, 10.0))
+    left, right = wheel_speeds(0.0, 2.0, 0.3, 0.05)  # turning left: the right wheel runs forward
+    assert left == pytest.approx(-6.0) and right == pytest.approx(6.0)
+
+
+def test_a_wrong_action_shape_is_a_clear_error():
+    env = DiffDriveNavEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros((1, 2)))
+
+
+def test_levels_keep_their_gaps_and_the_hard_one_has_dead_ends():
+    for level in ("default", "hard"):
+        env = DiffDriveNavEnv(level=level)
+        for seed in range(5):
+            obs, _ = env.reset(seed=seed)
+            assert np.min(obs[:RAYS]) * env.lidar_range > ROBOT_RADIUS + 0.2  # a free start
+            assert obs[DISTANCE] >= LEVELS[level].min_goal_distance
+            posts = [name for name in env.layout.obstacles if not name.startswith("wall")]
+            # every pair of posts and boxes (bounding circles) keeps the level's gap
+            circles = np.array([[*env.layout.obstacles[n][:2], *env.layout.obstacles[n][:2],
+                                 env._capsules[n][4]] for n in posts])
+            for i in range(len(circles)):
+                others = np.delete(circles, i, axis=0)
+                assert capsule_clearance(circles[i][None, None], others)[0] >= LEVELS[level].min_gap - 1e-9
+            walls = [name for name in env.layout.obstacles if name.startswith("wall")]
+            if level == "hard":
+                assert len(walls) >= 6 and len(walls) % 3 == 0  # 2-3 U-shapes of three walls
+                assert len(env.layout.obstacles) - len(walls) >= 7
+            else:
+                assert not walls and 4 <= len(env.layout.obstacles) <= 8
+
+
+def test_works_in_a_sync_vector_env():
+    envs = gym.vector.SyncVectorEnv([lambda: DiffDriveNavEnv() for _ in range(3)])
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (3, 41)
+    obs, reward, terminated, truncated, info = envs.step(np.zeros((3, 2), dtype=np.float32))
+    assert reward.shape == (3,) and "reward_progress" in info
+    envs.close()
+
+
+def test_renders_top_down_frames():
+    env = DiffDriveNavEnv(render_mode="rgb_array", width=64, height=48)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5  # not a blank image
+    env.close()

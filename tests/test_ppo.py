@@ -1,0 +1,185 @@
+"""Checks of rlcourse.algos.ppo: GAE, the losses, the normaliser, checkpoints and the training loop."""
+
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from rlcourse.algos.ppo import (
+    Agent,
+    PPOConfig,
+    RunningMeanStd,
+    clipped_surrogate_loss,
+    generalized_advantage_estimates,
+    load_agent,
+    save_agent,
+    train,
+    value_loss,
+)
+
+
+# ---- GAE ---------------------------------------------------------------------------------
+def test_gae_matches_a_hand_computed_case_with_truncation_bootstrap():
+    gamma, lam = 0.9, 0.8
+    rewards = np.array([1.0, 2.0, 0.0, 3.0])
+    values = np.array([0.5, 1.0, 4.0, 2.0])  # values[2] is V(final observation of episode 1)
+    terminated = np.array([False, False, False, False])
+    truncated = np.array([False, True, False, False])  # step 1 hits the time limit; row 2 is the reset step
+    last_value = 1.5
+    a3 = 3 + gamma * 1.5 - 2.0  # 2.35
+    a2 = (0 + gamma * 2.0 - 4.0) + gamma * lam * a3  # -0.508 (meaningless: masked out in training)
+    a1 = 2 + gamma * 4.0 - 1.0  # 4.6: bootstraps from the final observation, then stops
+    a0 = (1 + gamma * 1.0 - 0.5) + gamma * lam * a1  # 4.712
+    got = generalized_advantage_estimates(rewards, values, terminated, truncated, last_value, gamma, lam)
+    np.testing.assert_allclose(got, [a0, a1, a2, a3], rtol=1e-12)
+
+    # the same step *terminated*: no bootstrap at all
+    got = generalized_advantage_estimates(rewards, values, truncated, terminated, last_value, gamma, lam)
+    a1_terminal = 2 - 1.0
+    np.testing.assert_allclose(got[:2], [(1 + gamma * 1.0 - 0.5) + gamma * lam * a1_terminal, a1_terminal])
+
+
+def test_gae_with_lambda_one_is_the_discounted_return_minus_the_value():
+    rng = np.random.default_rng(0)
+    rewards, values = rng.normal(size=6), rng.normal(size=6)
+    no = np.zeros(6, dtype=bool)
+    got = generalized_advantage_estimates(rewards, values, no, no, last_value=0.7, gamma=0.95, lam=1.0)
+    returns = [sum(0.95**k * r for k, r in enumerate(rewards[t:])) + 0.95 ** (6 - t) * 0.7 for t in range(6)]
+    np.testing.assert_allclose(got, np.array(returns) - values, rtol=1e-10)
+
+
+def test_gae_over_several_envs_is_gae_of_each_env():
+    rng = np.random.default_rng(1)
+    rewards, values = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    terminated, truncated = rng.random((5, 3)) < 0.2, rng.random((5, 3)) < 0.2
+    last = rng.normal(size=3)
+    both = generalized_advantage_estimates(rewards, values, terminated, truncated, last, 0.99, 0.95)
+    for i in range(3):
+        one = generalized_advantage_estimates(rewards[:, i], values[:, i], terminated[:, i], truncated[:, i],
+                                              last[i], 0.99, 0.95)
+        np.testing.assert_allclose(both[:, i], one)
+
+
+# ---- losses ------------------------------------------------------------------------------
+def test_clipped_loss_equals_the_unclipped_one_at_ratio_one():
+    advantages = torch.tensor([1.0, -2.0, 0.5, 3.0])
+    old = torch.tensor([-1.0, -0.3, -2.0, -0.7])
+    new = old.clone().requires_grad_(True)
+    loss = clipped_surrogate_loss(new, old, advantages, clip_coef=0.2)
+    loss.backward()
+    assert loss.item() == pytest.approx(-advantages.mean().item())
+    np.testing.assert_allclose(new.grad.numpy(), -advantages.numpy() / 4, rtol=1e-6)  # d(-mean(r A))/d log pi
+
+
+def test_clipped_loss_stops_the_gradient_outside_the_clip_range():
+    advantages = torch.tensor([1.0, 1.0])
+    old = torch.zeros(2)
+    new = torch.log(torch.tensor([1.5, 0.5])).requires_grad_(True)  # ratios 1.5 and 0.5
+    loss = clipped_surrogate_loss(new, old, advantages, clip_coef=0.2)
+    loss.backward()
+    assert loss.item() == pytest.approx(-(1.2 + 0.5) / 2)  # 1.5 clipped to 1.2; 0.5 kept (the pessimistic side)
+    assert new.grad[0].item() == 0.0 and new.grad[1].item() != 0.0
+
+
+def test_value_loss_plain_and_clipped():
+    new, old, returns = torch.tensor([1.0, 2.0]), torch.tensor([0.0, 2.0]), torch.tensor([1.0, 1.0])
+    assert value_loss(new, old, returns, clip_coef=None).item() == pytest.approx(0.5 * (0.0 + 1.0) / 2)
+    # first value: the clipped value 0.2 misses the target by 0.8, worse than the unclipped 0
+    assert value_loss(new, old, returns, clip_coef=0.2).item() == pytest.approx(0.5 * (0.64 + 1.0) / 2)
+
+
+# ---- the normaliser and the agent --------------------------------------------------------
+def test_running_mean_std_matches_numpy_over_batches():
+    rng = np.random.default_rng(2)
+    batches = [rng.normal(3.0, 2.0, size=(n, 4)) for n in (1, 7, 50, 3)]
+    rms = RunningMeanStd((4,))
+    for batch in batches:
+        rms.update(batch)
+    everything = np.concatenate(batches)
+    np.testing.assert_allclose(rms.mean.numpy(), everything.mean(0), rtol=1e-10)
+    np.testing.assert_allclose(rms.var.numpy(), everything.var(0), rtol=1e-10)
+    assert rms.count.item() == len(everything)
+    x = torch.as_tensor(everything[:5])
+    expected = (everything[:5] - everything.mean(0)) / np.sqrt(everything.var(0) + 1e-8)
+    np.testing.assert_allclose(rms.normalize(x).numpy(), expected, rtol=1e-5)
+
+
+def test_agent_saved_and_loaded_acts_the_same_with_its_statistics(tmp_path):
+    torch.manual_seed(0)
+    agent = Agent(5, np.array([-1.0, -2.0]), np.array([1.0, 2.0]), hidden_sizes=(16, 8))
+    agent.normalize(np.random.default_rng(3).normal(4.0, 3.0, size=(100, 5)), update=True)
+    path = save_agent(agent, tmp_path / "agent.pt")
+    loaded = load_agent(path)
+    observation = np.random.default_rng(4).normal(size=(3, 5)).astype(np.float32)
+    np.testing.assert_array_equal(loaded.policy(observation), agent.policy(observation))
+    np.testing.assert_array_equal(loaded.obs_rms.mean.numpy(), agent.obs_rms.mean.numpy())
+    assert [m.out_features for m in loaded.actor_mean if isinstance(m, torch.nn.Linear)] == [16, 8, 2]
+    action = loaded.policy(observation[0] * 100)
+    assert action.shape == (2,) and np.all(np.abs(action) <= [1.0, 2.0])
+
+
+# ---- training ----------------------------------------------------------------------------
+class Bandit(gym.Env):
+    """One step per episode; reward -(a - 0.3)^2; success when the action is within 0.1 of 0.3."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        error = float(action[0]) - 0.3
+        return np.zeros(1, np.float32), -error**2, True, False, {"is_success": abs(error) < 0.1}
+
+
+class Corridor(gym.Env):
+    """Episodes of exactly three steps with reward 1 each: terminated after three, or truncated."""
+
+    observation_space = gym.spaces.Box(0.0, 3.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def __init__(self, truncate: bool = False):
+        self.truncate = truncate
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        end = self.t == 3
+        return np.array([self.t], np.float32), 1.0, end and not self.truncate, end and self.truncate, {}
+
+
+SMALL = PPOConfig(num_envs=4, num_steps=32, update_epochs=4, num_minibatches=4, learning_rate=3e-3,
+                  hidden_sizes=(16,))
+
+
+def test_ppo_learns_a_one_step_bandit():
+    config = dataclasses.replace(SMALL, init_log_std=-1.0)
+    agent, history = train(Bandit, config, seed=0, total_steps=4 * 32 * 15, progress=False)
+    assert agent.policy(np.zeros(1, np.float32))[0] == pytest.approx(0.3, abs=0.1)
+    assert len(history.env_steps) == 15 and history.env_steps[-1] == 4 * 32 * 15
+    assert history.success_rate[-1] > history.success_rate[0]
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("truncate", [False, True])
+def test_episode_bookkeeping_skips_autoreset_steps(mode, truncate):
+    envs = gym.vector.SyncVectorEnv([lambda: Corridor(truncate) for _ in range(2)],
+                                    autoreset_mode=gym.vector.AutoresetMode(mode))
+    _, history = train(envs, SMALL, seed=0, total_steps=2 * 32 * 2, progress=False)
+    assert history.mean_return == [3.0, 3.0]  # the reward-0 reset steps of next-step mode are not counted
+    assert history.mean_length == [3.0, 3.0]
+    # 32 steps per env: 8 episodes in next-step mode (4 steps each with the reset), 10 in same-step mode
+    assert history.episodes[0] == (2 * 8 if mode == "NextStep" else 2 * 10)
+
+
+def test_train_stops_at_max_seconds():
+    _, history = train(Bandit, SMALL, seed=0, total_steps=10**9, max_seconds=0.5, progress=False)
+    assert 1 <= len(history.env_steps) and history.wall_time_s[-1] < 5.0
