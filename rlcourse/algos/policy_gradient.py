@@ -1,0 +1,740 @@
+"""REINFORCE on Pong pixels: the reference implementation of lesson 01.
+
+Read top to bottom: the preprocessing, the discounted reward-to-go, the policy network,
+sampling versus predicting, the policy-gradient loss, a scripted baseline, evaluation,
+then the training loop that plays many games at once and the checkpoint helpers.
+
+Two configurations of the same loop (see :class:`TrainConfig`):
+
+* ``TrainConfig.plain()``: Karpathy's pg-pong. The input is the difference of two
+  preprocessed frames, an MLP 6400 -> 200 -> 2 (UP, DOWN), RMSProp, gamma 0.99, the
+  reward-to-go normalised per batch.
+* ``TrainConfig()`` (the default, "improved"): the input is the current frame *and* the
+  difference (so the paddle shows even when it stands still), each also summed over 2x2,
+  4x4 and 8x8 blocks (weights shared across nearby positions), a learned value baseline on
+  the same hidden layer (advantage = reward-to-go - V(s)), Adam, gamma 0.95.
+
+Both play 32 games at once and compute the first layer only over the nonzero inputs
+(``embedding_bag``): the same maths as the dense layer, about 100 times cheaper.
+
+Symbols: ``T`` steps, ``N`` games played at once, ``B`` a batch of steps, ``D`` input size
+(6400 for the plain input, 17000 for the improved one), ``H`` hidden units, ``A`` actions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from rlcourse.checkpoints import load_checkpoint, save_checkpoint
+from rlcourse.envs.pixel_pong import PixelPongEnv
+
+FRAME_SIZE = 80 * 80  # pixels in one preprocessed frame
+UP, DOWN, NOOP = 2, 3, 0  # ALE Pong's action numbers (RIGHT moves the paddle up)
+
+
+# ---- preprocessing ----------------------------------------------------------------------
+def preprocess_frame(frame: np.ndarray, flatten: bool = True) -> np.ndarray:
+    """Atari Pong's classic preprocessing (Karpathy's ``prepro``).
+
+    Crop rows 35:195 (the field), keep every second row and column of channel 0, erase the
+    background values 144 and 109, set everything else to 1.
+
+    Args:
+        frame: uint8 screen, shape (210, 160, 3), or (..., 210, 160, 3) for a batch.
+        flatten: return (..., 6400) instead of (..., 80, 80).
+
+    Returns:
+        float32 array of 0s and 1s, shape (..., 6400) or (..., 80, 80).
+    """
+    red = frame[..., 35:195:2, ::2, 0]
+    image = ((red != 144) & (red != 109)).astype(np.float32)
+    return image.reshape(*image.shape[:-2], FRAME_SIZE) if flatten else image
+
+
+def lit_pixel_indices(frame: np.ndarray) -> np.ndarray:
+    """Indices in 0..6399 of the pixels that :func:`preprocess_frame` sets to 1.
+
+    The same information as the 6400 inputs, for frames that are nearly all background:
+    Pong lights about 40 of 6400 pixels, so a first layer over these is 100x cheaper.
+
+    Args:
+        frame: uint8 screen, shape (210, 160, 3).
+
+    Returns:
+        int64 array, shape (number of lit pixels,), sorted.
+    """
+    red = frame[35:195:2, ::2, 0]
+    return np.flatnonzero((red != 144) & (red != 109))
+
+
+# ---- returns ----------------------------------------------------------------------------
+def discounted_reward_to_go(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    """Discounted reward-to-go that restarts at every point, as in Pong (``calc_reward_to_go``).
+
+    ``G[t] = r[t] + gamma * G[t+1]``, except that the sum restarts after each nonzero reward:
+    a point is won or lost and the next one starts fresh, so a step is credited only with
+    the point it belongs to.
+
+    Args:
+        rewards: shape (T,), or (T, N) for N games side by side (time first).
+        gamma: discount per step, in [0, 1].
+
+    Returns:
+        float32 array with the shape of ``rewards``.
+    """
+    rewards = np.asarray(rewards, dtype=np.float32)
+    reward_to_go = np.zeros_like(rewards)
+    running = np.zeros(rewards.shape[1:], dtype=np.float32)
+    for t in reversed(range(len(rewards))):
+        running = np.where(rewards[t] != 0, 0.0, running) * gamma + rewards[t]
+        reward_to_go[t] = running
+    return reward_to_go
+
+
+def normalize(values: np.ndarray, eps: float = 1e-8) -> np.ndarray:
+    """``(values - mean) / (std + eps)``: zero mean, unit spread (float32, same shape)."""
+    values = np.asarray(values, dtype=np.float32)
+    return (values - values.mean()) / (values.std() + eps)
+
+
+# ---- the policy network -----------------------------------------------------------------
+class PolicyNetwork(nn.Module):
+    """MLP ``D -> H (ReLU) -> A`` action logits, with an optional value head ``H -> 1``.
+
+    The first layer's weight is stored as (D, H), so that the same layer can be applied to a
+    dense input (``forward``) or, much faster, to the list of nonzero inputs of a sparse one
+    (``forward_sparse``, via ``embedding_bag``): the maths is the same.
+
+    Args:
+        input_size: D, ``PongInputs(...).size`` (6400 for a difference frame).
+        hidden_size: H.
+        actions: the env's action numbers the outputs stand for, e.g. (2, 3) = UP, DOWN.
+        value_head: add a head that predicts the reward-to-go (the learned baseline).
+    """
+
+    def __init__(
+        self,
+        input_size: int = FRAME_SIZE,
+        hidden_size: int = 200,
+        actions: Sequence[int] = (UP, DOWN),
+        value_head: bool = False,
+    ) -> None:
+        super().__init__()
+        self.input_size = int(input_size)
+        self.actions = tuple(int(a) for a in actions)
+        # Xavier-like start, as Karpathy's: weights ~ N(0, 1/D).
+        self.hidden_weight = nn.Parameter(torch.randn(input_size, hidden_size) / np.sqrt(input_size))
+        self.hidden_bias = nn.Parameter(torch.zeros(hidden_size))
+        self.logits_layer = nn.Linear(hidden_size, len(self.actions))
+        nn.init.zeros_(self.logits_layer.weight)  # start from the uniform policy
+        nn.init.zeros_(self.logits_layer.bias)
+        self.value_layer = nn.Linear(hidden_size, 1) if value_head else None
+
+    def _heads(self, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        hidden = torch.relu(hidden + self.hidden_bias)
+        value = self.value_layer(hidden).squeeze(-1) if self.value_layer is not None else None
+        return self.logits_layer(hidden), value
+
+    def forward(self, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Dense inputs (B, D) -> logits (B, A) and values (B,) (None without a value head)."""
+        return self._heads(inputs @ self.hidden_weight)
+
+    def forward_sparse(
+        self, indices: torch.Tensor, offsets: torch.Tensor, signs: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The same as ``forward`` on inputs given by their nonzero entries.
+
+        Args:
+            indices: (nnz,) int64, positions in 0..D-1 of the nonzero inputs of all B rows.
+            offsets: (B,) int64, where each row's entries start in ``indices``.
+            signs: (nnz,) float32, the input values there (+1 or -1 here).
+        """
+        hidden = F.embedding_bag(indices, self.hidden_weight, offsets, mode="sum", per_sample_weights=signs)
+        return self._heads(hidden)
+
+
+# ---- acting: sample while training, take the most likely action when evaluating -------
+def sample_actions(logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Draw one action index per row from ``softmax(logits)``: (B, A) -> (B,) int64."""
+    return torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=generator).squeeze(-1)
+
+
+def predict_actions(logits: torch.Tensor) -> torch.Tensor:
+    """The most likely action index per row: (B, A) -> (B,) int64."""
+    return logits.argmax(dim=-1)
+
+
+# ---- the loss -----------------------------------------------------------------------------
+def policy_gradient_loss(logits: torch.Tensor, actions: torch.Tensor, advantages: torch.Tensor) -> torch.Tensor:
+    """REINFORCE's surrogate loss ``-mean(log pi(a|s) * advantage)``.
+
+    Its gradient is the policy gradient estimate: actions followed by a better-than-usual
+    return become more likely. ``advantages`` carry no gradient (a detached baseline).
+
+    Args:
+        logits: (B, A) action logits.
+        actions: (B,) int64, the indices (into the A outputs) of the actions taken.
+        advantages: (B,) float, e.g. the normalised reward-to-go, or reward-to-go - V(s).
+
+    Returns:
+        scalar tensor.
+    """
+    log_probs = torch.log_softmax(logits, dim=-1).gather(1, actions.unsqueeze(1)).squeeze(1)
+    return -(log_probs * advantages.detach()).mean()
+
+
+# ---- inputs: what the network sees of the game ------------------------------------------
+INPUT_KINDS = ("difference", "frame_and_difference")
+
+
+class PongInputs:
+    """Turns the screens of N games, step by step, into the network's nonzero inputs.
+
+    ``"difference"``: ``preprocess(frame) - preprocess(previous frame)``: 6400 inputs in
+    {-1, 0, 1} (Karpathy's). ``"frame_and_difference"``: the preprocessed frame followed by
+    the difference. A paddle that stands still vanishes from a difference frame; with the
+    frame beside it, the network sees where its paddle is.
+
+    ``block_sizes`` shares weights across positions: each 80x80 image is also given summed
+    over k x k blocks, for each k (``(1, 2, 4, 8)``: 6400 + 1600 + 400 + 100 inputs). A
+    weight of a 8x8 block is learned from every ball that passes anywhere in it, so the
+    network generalises across nearby positions long before it has seen each pixel; the
+    fine weights refine it later. (The same maths as one dense layer whose weight for a
+    pixel is the sum of its block weights: a structured first layer, not new information.)
+
+    Args:
+        kind: one of ``INPUT_KINDS``.
+        num_games: N.
+        block_sizes: divisors of 80; must include 1 to see single pixels.
+    """
+
+    def __init__(self, kind: str, num_games: int = 1, block_sizes: Sequence[int] = (1,)) -> None:
+        if kind not in INPUT_KINDS:
+            raise ValueError(f"input kind must be one of {INPUT_KINDS}, got {kind!r}")
+        if not block_sizes or any(80 % k for k in block_sizes):
+            raise ValueError(f"block_sizes must be divisors of 80, got {block_sizes!r}")
+        self.kind = kind
+        self.block_sizes = tuple(int(k) for k in block_sizes)
+        self.num_images = 1 if kind == "difference" else 2
+        self.block_offsets = np.cumsum([0] + [(80 // k) ** 2 for k in self.block_sizes])
+        self.image_size = int(self.block_offsets[-1])  # inputs per image, all block sizes
+        self.size = self.num_images * self.image_size
+        self.previous = np.zeros((num_games, FRAME_SIZE), np.int8)
+        self.fresh = np.ones(num_games, bool)  # a game's first frame has a zero difference
+
+    def reset(self, game: int | None = None) -> None:
+        """Forget the previous frame of one game (or of all)."""
+        if game is None:
+            self.fresh[:] = True
+        else:
+            self.fresh[game] = True
+
+    def pixel_inputs(self, frames: Sequence[np.ndarray]) -> np.ndarray:
+        """N screens (210, 160, 3) -> (N, images * 6400) int8: frame and/or difference pixels.
+
+        Remembers these screens as the previous ones of the next call."""
+        red = np.stack([frame[35:195:2, ::2, 0] for frame in frames])
+        current = ((red != 144) & (red != 109)).reshape(len(frames), FRAME_SIZE).view(np.int8)
+        self.previous[self.fresh] = current[self.fresh]
+        self.fresh[:] = False
+        difference = current - self.previous
+        self.previous = current
+        if self.kind == "difference":
+            return difference
+        return np.concatenate([current, difference], axis=1)
+
+    def dense(self, frames: Sequence[np.ndarray]) -> np.ndarray:
+        """N screens -> all inputs (N, D) int8 (pixels, then block sums, per image)."""
+        pixels = self.pixel_inputs(frames).reshape(len(frames), self.num_images, 80, 80)
+        parts = []
+        for k in self.block_sizes:
+            blocks = pixels.reshape(len(frames), self.num_images, 80 // k, k, 80 // k, k).sum((3, 5))
+            parts.append(blocks.reshape(len(frames), self.num_images, -1))
+        return np.concatenate(parts, axis=2).reshape(len(frames), self.size).astype(np.int8)
+
+    def __call__(self, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """N screens -> the nonzero inputs of :meth:`dense`, as (rows (nnz,) in 0..N-1,
+        columns (nnz,) in 0..D-1, values (nnz,) float32), rows in increasing order; a block
+        with several lit pixels appears once per pixel (``embedding_bag`` sums them)."""
+        pixels = self.pixel_inputs(frames)
+        flat = np.flatnonzero(pixels != 0)  # (much faster on booleans than on int8)
+        rows, columns = np.divmod(flat, pixels.shape[1])
+        values = pixels.ravel()[flat].astype(np.float32)
+        if self.block_sizes == (1,):
+            return rows, columns, values
+        image, pixel = np.divmod(columns, FRAME_SIZE)
+        row, column = np.divmod(pixel, 80)
+        expanded = np.stack(
+            [
+                image * self.image_size + offset + (row // k) * (80 // k) + column // k
+                for k, offset in zip(self.block_sizes, self.block_offsets)
+            ],
+            axis=1,
+        )  # (nnz, number of block sizes): rows stay in order when flattened
+        count = len(self.block_sizes)
+        return np.repeat(rows, count), expanded.ravel(), np.repeat(values, count)
+
+
+def sparse_batch(
+    rows: np.ndarray, columns: np.ndarray, values: np.ndarray, num_rows: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Nonzero entries (rows sorted) -> the ``(indices, offsets, signs)`` of ``forward_sparse``."""
+    offsets = np.zeros(num_rows, np.int64)
+    np.cumsum(np.bincount(rows, minlength=num_rows)[:-1], out=offsets[1:])
+    return (
+        torch.from_numpy(np.ascontiguousarray(columns, dtype=np.int64)),
+        torch.from_numpy(offsets),
+        torch.from_numpy(np.ascontiguousarray(values, dtype=np.float32)),
+    )
+
+
+# ---- baselines and evaluation ---------------------------------------------------------------
+def ball_tracker_action(frame: np.ndarray) -> int:
+    """A scripted player: move the right paddle (columns 140-143) towards the ball's row.
+
+    Reads only pixels (the preprocessed image), so it plays ``ALE/Pong-v5`` too.
+
+    Args:
+        frame: uint8 screen (210, 160, 3).
+
+    Returns:
+        UP (2), DOWN (3) or NOOP (0).
+    """
+    image = preprocess_frame(frame, flatten=False)  # (80, 80)
+    paddle_rows = np.flatnonzero(image[:, 70])
+    ball_pixels = np.argwhere(image[:, 12:70])  # between the paddles
+    if len(paddle_rows) == 0 or len(ball_pixels) == 0:
+        return NOOP
+    paddle_centre = paddle_rows.mean()
+    ball_centre = ball_pixels[:, 0].mean()
+    if ball_centre < paddle_centre - 1:
+        return UP
+    if ball_centre > paddle_centre + 1:
+        return DOWN
+    return NOOP
+
+
+def play_game(env, choose_action: Callable[[np.ndarray], int], seed: int | None = None) -> tuple[float, int]:
+    """Plays one game with ``choose_action(frame) -> env action``; returns (return, steps)."""
+    frame, _ = env.reset(seed=seed)
+    total, steps = 0.0, 0
+    while True:
+        frame, reward, terminated, truncated, _ = env.step(choose_action(frame))
+        total += reward
+        steps += 1
+        if terminated or truncated:
+            return total, steps
+
+
+class PolicyPlayer:
+    """``choose_action(frame)`` for :func:`play_game` from a trained network.
+
+    Args:
+        policy: the network.
+        config: the :class:`TrainConfig` it was trained with (for its inputs).
+        greedy: take the most likely action (evaluation) instead of sampling one.
+        generator: torch generator for sampling.
+    """
+
+    def __init__(self, policy: PolicyNetwork, config: "TrainConfig", greedy: bool = True, generator=None) -> None:
+        self.policy, self.greedy, self.generator = policy, greedy, generator
+        self.inputs = PongInputs(config.input_kind, 1, config.block_sizes)
+
+    def reset(self) -> None:
+        """Call at the start of each game."""
+        self.inputs.reset()
+
+    @torch.no_grad()
+    def __call__(self, frame: np.ndarray) -> int:
+        logits, _ = self.policy.forward_sparse(*sparse_batch(*self.inputs([frame]), num_rows=1))
+        choice = predict_actions(logits) if self.greedy else sample_actions(logits, self.generator)
+        return self.policy.actions[int(choice[0])]
+
+
+def evaluate(
+    policy: PolicyNetwork, config: "TrainConfig", games: int = 10, seed: int = 10_000, greedy: bool = True
+) -> list[float]:
+    """Returns of ``games`` full games of PixelPong (``config.env_kwargs``; seeds ``seed``,
+    ``seed + 1``, ...), taking the most likely action (``greedy``) or sampling."""
+    env = PixelPongEnv(**config.env_kwargs)
+    player = PolicyPlayer(policy, config, greedy=greedy, generator=torch.Generator().manual_seed(seed))
+    returns = []
+    for game in range(games):
+        player.reset()
+        returns.append(play_game(env, player, seed=seed + game)[0])
+    return returns
+
+
+# ---- training -------------------------------------------------------------------------------
+@dataclass
+class TrainConfig:
+    """Hyperparameters of :func:`train`. Defaults: the improved agent."""
+
+    input_kind: str = "frame_and_difference"
+    """``"difference"`` (Karpathy's) or ``"frame_and_difference"`` (see :class:`PongInputs`)."""
+    block_sizes: tuple[int, ...] = (1, 2, 4, 8)
+    """the input also summed over k x k blocks, for each k (weights shared across positions;
+    see :class:`PongInputs`); ``(1,)`` = pixels only."""
+    hidden_size: int = 200
+    """hidden units H."""
+    actions: tuple[int, ...] = (UP, DOWN)
+    """the env actions the policy chooses from (ALE numbers: 2 = up, 3 = down, 0 = stay)."""
+    value_baseline: bool = True
+    """learn V(s) and use advantage = reward-to-go - V(s); else the normalised reward-to-go."""
+    value_coef: float = 0.5
+    """weight of the value loss (MSE to the reward-to-go) beside the policy loss."""
+    entropy_coef: float = 0.0
+    """weight of an entropy bonus (keeps exploring)."""
+    optimizer: str = "adam"
+    """``"adam"`` or ``"rmsprop"`` (Karpathy's: decay 0.99)."""
+    learning_rate: float = 1e-3
+    """step size."""
+    anneal_learning_rate: bool = False
+    """lower the step size linearly to 0 over the budget (the fraction of it spent)."""
+    gamma: float = 0.95
+    """discount per env step; the sum restarts at every point. Below 0.99 a returned ball
+    counts: the loss it postpones is discounted more (0.95**40 = 0.13)."""
+    num_envs: int = 32
+    """games played side by side; one network call acts in all of them."""
+    num_workers: int = 1
+    """processes that step games: 1, or 2 to use both cores (a worker steps half of them)."""
+    batch_steps: int = 4_000
+    """update once the finished points hold this many steps (a point's steps wait until
+    its reward is known)."""
+    env_kwargs: dict = field(default_factory=dict)
+    """keyword arguments of :class:`PixelPongEnv` (default difficulty if empty)."""
+
+    @classmethod
+    def plain(cls, **changes: Any) -> "TrainConfig":
+        """Karpathy's pg-pong: difference frames, pixels only, no baseline, RMSProp, gamma 0.99."""
+        settings = dict(
+            input_kind="difference", block_sizes=(1,), value_baseline=False, optimizer="rmsprop",
+            learning_rate=1e-3, gamma=0.99,
+        )
+        settings.update(changes)
+        return cls(**settings)
+
+
+@dataclass
+class History:
+    """What :func:`train` measured, one entry per update (lists of equal length)."""
+
+    env_steps: list[int] = field(default_factory=list)
+    wall_seconds: list[float] = field(default_factory=list)
+    point_win_rate: list[float] = field(default_factory=list)
+    """fraction of the points finished in this update's batch that the agent won."""
+    mean_return: list[float] = field(default_factory=list)
+    """mean return of the last 20 finished games (nan until one finishes)."""
+    games: list[int] = field(default_factory=list)
+    """finished games so far."""
+    loss: list[float] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, list]:
+        return dataclasses.asdict(self)
+
+
+def make_policy(config: TrainConfig) -> PolicyNetwork:
+    """The network :func:`train` trains for ``config``."""
+    size = PongInputs(config.input_kind, block_sizes=config.block_sizes).size
+    return PolicyNetwork(size, config.hidden_size, config.actions, value_head=config.value_baseline)
+
+
+def _make_optimizer(policy: PolicyNetwork, config: TrainConfig) -> torch.optim.Optimizer:
+    if config.optimizer == "adam":
+        return torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
+    if config.optimizer == "rmsprop":
+        return torch.optim.RMSprop(policy.parameters(), lr=config.learning_rate, alpha=0.99)
+    raise ValueError(f"optimizer must be 'adam' or 'rmsprop', got {config.optimizer!r}")
+
+
+class _StepBuffer:
+    """The steps of N games since the oldest point not yet used, as sparse rows.
+
+    A step can be learned from once its point is over (its reward-to-go is known), so each
+    game keeps its unfinished point here until the next update.
+    """
+
+    def __init__(self, num_games: int) -> None:
+        self.num_games = num_games
+        self.columns: list[np.ndarray] = []  # per step: columns of all N games' nonzero inputs
+        self.rows: list[np.ndarray] = []
+        self.values: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []  # per step: (N,) action indices
+        self.rewards: list[np.ndarray] = []  # per step: (N,)
+        self.first_unused = np.zeros(num_games, np.int64)  # per game: its oldest step not learned from
+        self.point_end = np.full(num_games, -1, np.int64)  # per game: its last step with a reward
+
+    def add(self, rows, columns, values, actions: np.ndarray, rewards: np.ndarray, truncated: np.ndarray) -> None:
+        t = len(self.actions)
+        self.rows.append(rows)
+        self.columns.append(columns)
+        self.values.append(values)
+        self.actions.append(actions)
+        self.rewards.append(rewards)
+        self.point_end[rewards != 0] = t
+        # A cut-off game's unfinished point never gets its reward: skip its steps.
+        self.first_unused[truncated] = t + 1
+        self.point_end[truncated] = t
+
+    def finished_steps(self) -> int:
+        return int(np.maximum(self.point_end + 1 - self.first_unused, 0).sum())
+
+    def take(self, gamma: float):
+        """Returns the finished steps as (indices, offsets, signs, actions, reward_to_go)
+        and drops what is no longer needed."""
+        steps = len(self.actions)
+        time_index = np.arange(steps)[:, None]
+        usable = (time_index >= self.first_unused) & (time_index <= self.point_end)  # (T, N)
+        reward_to_go = discounted_reward_to_go(np.stack(self.rewards), gamma)[usable]
+        actions = np.stack(self.actions)[usable]
+        lengths = np.array([len(r) for r in self.rows])
+        global_rows = np.concatenate(self.rows) + np.repeat(np.arange(steps) * self.num_games, lengths)
+        keep = usable.ravel()[global_rows]
+        new_row = np.cumsum(usable.ravel()) - 1  # row in the batch of each usable (t, n)
+        batch = sparse_batch(
+            new_row[global_rows[keep]], np.concatenate(self.columns)[keep], np.concatenate(self.values)[keep],
+            num_rows=int(usable.sum()),
+        )
+        # Keep the steps of unfinished points.
+        self.first_unused = np.maximum(self.first_unused, self.point_end + 1)
+        drop = int(self.first_unused.min())
+        for name in ("rows", "columns", "values", "actions", "rewards"):
+            setattr(self, name, getattr(self, name)[drop:])
+        self.first_unused -= drop
+        self.point_end -= drop
+        return (*batch, torch.from_numpy(actions.astype(np.int64)), torch.from_numpy(reward_to_go))
+
+
+class _Games:
+    """A group of games stepped together: their envs, their inputs, their running scores.
+
+    The training loop keeps one group in its own process and, with ``num_workers=2``, a
+    second group in a worker process (:func:`_games_worker`), so both cores step games.
+    """
+
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
+        self.envs = [PixelPongEnv(**config.env_kwargs) for _ in range(count)]
+        self.inputs = PongInputs(config.input_kind, count, config.block_sizes)
+        self.actions_table = np.array(actions)
+        self.frames = [env.reset(seed=first_seed + i)[0] for i, env in enumerate(self.envs)]
+        self.game_returns = np.zeros(count)
+
+    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nonzero inputs of the current screens (see :class:`PongInputs`)."""
+        return self.inputs(self.frames)
+
+    def step(self, choices: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[float]]:
+        """Plays action indices (count,); returns (rewards, truncated, returns of finished games)."""
+        rewards = np.zeros(len(self.envs), np.float32)
+        truncated = np.zeros(len(self.envs), bool)
+        finished: list[float] = []
+        for i, (env, action) in enumerate(zip(self.envs, self.actions_table[choices].tolist())):
+            frame, reward, terminated, cut, _ = env.step(action)
+            rewards[i] = reward
+            self.game_returns[i] += reward
+            if terminated or cut:
+                truncated[i] = cut and not terminated
+                finished.append(float(self.game_returns[i]))
+                self.game_returns[i] = 0.0
+                frame, _ = env.reset()
+                self.inputs.reset(i)
+            self.frames[i] = frame
+        return rewards, truncated, finished
+
+
+def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
+    """Runs a :class:`_Games` in a worker process: receive choices, send back the step's
+    results and the next inputs; ``None`` ends it."""
+    games = _Games(config, actions, first_seed, count)
+    connection.send(games.encode())
+    while True:
+        choices = connection.recv()
+        if choices is None:
+            break
+        results = games.step(choices)
+        connection.send((results, games.encode()))
+    connection.close()
+
+
+def train(
+    config: TrainConfig,
+    seed: int = 0,
+    max_env_steps: int | None = None,
+    max_seconds: float | None = None,
+    policy: PolicyNetwork | None = None,
+    progress: bool = True,
+    log_every_seconds: float | None = None,
+) -> tuple[PolicyNetwork, History]:
+    """Trains a policy on PixelPong with REINFORCE, ``config.num_envs`` games at once.
+
+    Stops when either budget is spent (at least one must be given). Pass ``policy`` to
+    resume training a network (e.g. one loaded with :func:`load_policy`).
+
+    Each env step, one network call picks the actions of all N games. Once the finished
+    points hold ``batch_steps`` steps, one gradient step on them. With
+    ``config.num_workers=2`` a worker process steps half of the games (the same games and
+    the same result as with one process, on two cores).
+
+    Returns:
+        (the trained policy, the :class:`History`).
+    """
+    if max_env_steps is None and max_seconds is None:
+        raise ValueError("give a budget: max_env_steps or max_seconds")
+    if config.num_workers not in (1, 2):
+        raise ValueError(f"num_workers must be 1 or 2, got {config.num_workers!r}")
+    torch.manual_seed(seed)
+    policy = policy if policy is not None else make_policy(config)
+    optimizer = _make_optimizer(policy, config)
+    generator = torch.Generator().manual_seed(seed)
+    num_games = config.num_envs
+    local_count = num_games if config.num_workers == 1 else num_games // 2
+    games = _Games(config, policy.actions, seed * 1000, local_count)
+    worker = connection = None
+    if config.num_workers == 2:
+        import multiprocessing
+
+        context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+        connection, worker_end = context.Pipe()
+        worker = context.Process(
+            target=_games_worker,
+            args=(worker_end, config, policy.actions, seed * 1000 + local_count, num_games - local_count),
+            daemon=True,
+        )
+        worker.start()
+        remote_inputs = connection.recv()
+
+    buffer = _StepBuffer(num_games)
+    finished_returns: list[float] = []
+    points_won = points_lost = 0
+    history = History()
+    env_steps = 0
+    start = time.perf_counter()
+    last_log = start
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=max_env_steps, unit="step", unit_scale=True, mininterval=1.0)
+
+    def out_of_budget() -> bool:
+        return (max_env_steps is not None and env_steps >= max_env_steps) or (
+            max_seconds is not None and time.perf_counter() - start >= max_seconds
+        )
+
+    try:
+        while not out_of_budget():
+            rows, columns, values = games.encode()
+            if worker is not None:
+                remote_rows, remote_columns, remote_values = remote_inputs
+                rows = np.concatenate([rows, remote_rows + local_count])
+                columns = np.concatenate([columns, remote_columns])
+                values = np.concatenate([values, remote_values])
+            with torch.no_grad():
+                logits, _ = policy.forward_sparse(*sparse_batch(rows, columns, values, num_games))
+                choices = sample_actions(logits, generator).numpy()
+            if worker is not None:
+                connection.send(choices[local_count:])
+            rewards, truncated, finished = games.step(choices[:local_count])
+            if worker is not None:
+                (remote_rewards, remote_truncated, remote_finished), remote_inputs = connection.recv()
+                rewards = np.concatenate([rewards, remote_rewards])
+                truncated = np.concatenate([truncated, remote_truncated])
+                finished = finished + remote_finished
+            finished_returns.extend(finished)
+            points_won += int((rewards > 0).sum())
+            points_lost += int((rewards < 0).sum())
+            buffer.add(rows, columns, values, choices, rewards, truncated)
+            env_steps += num_games
+            if bar is not None:
+                bar.update(num_games)
+
+            if buffer.finished_steps() >= config.batch_steps:
+                if config.anneal_learning_rate:
+                    spent = max(
+                        env_steps / max_env_steps if max_env_steps else 0.0,
+                        (time.perf_counter() - start) / max_seconds if max_seconds else 0.0,
+                    )
+                    for group in optimizer.param_groups:
+                        group["lr"] = config.learning_rate * max(1.0 - spent, 0.0)
+                loss = _update(policy, optimizer, config, *buffer.take(config.gamma))
+                history.env_steps.append(env_steps)
+                history.wall_seconds.append(time.perf_counter() - start)
+                history.point_win_rate.append(points_won / max(points_won + points_lost, 1))
+                recent = finished_returns[-20:]
+                history.mean_return.append(float(np.mean(recent)) if recent else float("nan"))
+                history.games.append(len(finished_returns))
+                history.loss.append(loss)
+                points_won = points_lost = 0
+                if bar is not None:
+                    shown = history.mean_return[-1]
+                    bar.set_postfix(ret="-" if np.isnan(shown) else f"{shown:.1f}", won=f"{history.point_win_rate[-1]:.2f}")
+                if log_every_seconds is not None and time.perf_counter() - last_log >= log_every_seconds:
+                    last_log = time.perf_counter()
+                    print(
+                        f"{history.wall_seconds[-1]:7.0f}s {env_steps:10d} steps {len(finished_returns):6d} games "
+                        f"return(last 20) {history.mean_return[-1]:6.2f} points won {history.point_win_rate[-1]:.3f}",
+                        flush=True,
+                    )
+    finally:
+        if worker is not None:
+            connection.send(None)
+            worker.join(timeout=10)
+            if worker.is_alive():
+                worker.terminate()
+        if bar is not None:
+            bar.close()
+    return policy, history
+
+
+def _update(
+    policy: PolicyNetwork,
+    optimizer: torch.optim.Optimizer,
+    config: TrainConfig,
+    indices: torch.Tensor,
+    offsets: torch.Tensor,
+    signs: torch.Tensor,
+    actions: torch.Tensor,
+    reward_to_go: torch.Tensor,
+) -> float:
+    """One gradient step on a batch of B finished steps; returns the loss."""
+    logits, values = policy.forward_sparse(indices, offsets, signs)
+    if values is not None:
+        # The learned baseline: credit an action with how much better the return was than
+        # V(s) expected, normalised (so the step size does not depend on the reward scale).
+        advantages = torch.from_numpy(normalize((reward_to_go - values.detach()).numpy()))
+        loss = policy_gradient_loss(logits, actions, advantages) + config.value_coef * F.mse_loss(values, reward_to_go)
+    else:
+        loss = policy_gradient_loss(logits, actions, torch.from_numpy(normalize(reward_to_go.numpy())))
+    if config.entropy_coef:
+        entropy = -(torch.softmax(logits, -1) * torch.log_softmax(logits, -1)).sum(-1).mean()
+        loss = loss - config.entropy_coef * entropy
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+    return float(loss.detach())
+
+
+# ---- checkpoints: weights only --------------------------------------------------------------
+def save_policy(policy: PolicyNetwork, path: str | os.PathLike) -> None:
+    """Writes the weights (``state_dict``, no pickle) to ``path`` atomically (temp file + rename)."""
+    save_checkpoint(policy, path)
+
+
+def load_policy(policy: PolicyNetwork, path: str | os.PathLike) -> PolicyNetwork:
+    """Loads weights saved by :func:`save_policy` into ``policy`` (same architecture); returns it.
+
+    Raises:
+        rlcourse.checkpoints.CheckpointError: the file is missing, not a readable weights
+            file, or its tensors do not fit ``policy``.
+    """
+    load_checkpoint(path, into=policy)
+    return policy

@@ -1,0 +1,69 @@
+"""Train a REINFORCE agent on rlcourse/PixelPong-v0 and evaluate it over 10 games.
+
+    python scripts/train_pong.py --config improved --seed 0 --minutes 20 --out /tmp/pong/run0
+
+Writes OUT.json (config, history, evaluation returns, wall time, env steps) and OUT.pt (weights).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import time
+
+import numpy as np
+import torch
+
+from rlcourse.algos.policy_gradient import TrainConfig, evaluate, save_policy, train
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", choices=("plain", "improved"), default="improved")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--minutes", type=float, default=20.0, help="wall-time budget of the training")
+    parser.add_argument("--env-steps", type=int, default=None, help="env-step budget (instead of / as well as minutes)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument("--eval-games", type=int, default=10)
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a TrainConfig field, e.g. --set learning_rate=3e-4 (Python literal)")
+    parser.add_argument("--out", required=True, help="path prefix of the .json and .pt written")
+    args = parser.parse_args()
+
+    torch.set_num_threads(args.threads)
+    changes = {}
+    for item in args.set:
+        name, value = item.split("=", 1)
+        changes[name] = eval(value, {})  # a trusted command line: Python literals
+    config = TrainConfig.plain(**changes) if args.config == "plain" else TrainConfig(**changes)
+    print(config, flush=True)
+
+    start = time.perf_counter()
+    policy, history = train(
+        config, seed=args.seed, max_seconds=args.minutes * 60, max_env_steps=args.env_steps,
+        progress=False, log_every_seconds=30,
+    )
+    train_seconds = time.perf_counter() - start
+    save_policy(policy, args.out + ".pt")
+    eval_start = time.perf_counter()
+    returns = evaluate(policy, config, games=args.eval_games)
+    eval_seconds = time.perf_counter() - eval_start
+    print(f"eval over {len(returns)} games: mean {np.mean(returns):.2f} returns {returns} "
+          f"(train {train_seconds:.0f}s, {history.env_steps[-1] if history.env_steps else 0} steps; "
+          f"eval {eval_seconds:.0f}s)", flush=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out + ".json", "w") as file:
+        json.dump({
+            "config": dataclasses.asdict(config), "seed": args.seed, "train_seconds": train_seconds,
+            "env_steps": history.env_steps[-1] if history.env_steps else 0,
+            "eval_returns": returns, "eval_mean": float(np.mean(returns)), "eval_seconds": eval_seconds,
+            "history": history.as_dict(), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+            "torch_threads": args.threads,
+        }, file)
+
+
+if __name__ == "__main__":
+    main()

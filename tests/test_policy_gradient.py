@@ -1,0 +1,275 @@
+"""Unit checks of rlcourse.algos.policy_gradient (fast: no training to a score)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from rlcourse.algos import policy_gradient as pg
+from rlcourse.checkpoints import CheckpointError
+from rlcourse.envs.pixel_pong import PixelPongEnv
+
+
+def classic_prepro(frame: np.ndarray) -> np.ndarray:
+    """Karpathy's pg-pong ``prepro``, verbatim, returning (6400,) float."""
+    image = frame[35:195]
+    image = image[::2, ::2, 0].copy()
+    image[image == 144] = 0
+    image[image == 109] = 0
+    image[image != 0] = 1
+    return image.astype(float).ravel()
+
+
+def game_frames(count: int, seed: int = 0) -> list[np.ndarray]:
+    env = PixelPongEnv()
+    frames = [env.reset(seed=seed)[0]]
+    rng = np.random.default_rng(seed)
+    for _ in range(count - 1):
+        frames.append(env.step(int(rng.integers(6)))[0])
+    return frames
+
+
+# ---- preprocessing -----------------------------------------------------------------------
+def test_preprocess_frame_matches_the_classic_prepro():
+    for frame in game_frames(20)[::5]:
+        image = pg.preprocess_frame(frame)
+        assert image.shape == (6400,) and image.dtype == np.float32
+        np.testing.assert_array_equal(image, classic_prepro(frame))
+        assert pg.preprocess_frame(frame, flatten=False).shape == (80, 80)
+
+
+def test_preprocess_frame_erases_both_background_values_and_takes_a_batch():
+    frame = np.full((210, 160, 3), 144, np.uint8)
+    frame[100:110, 40:50, 0] = 109  # the other background shade
+    frame[101, 50, 0] = 236  # a lit pixel at row (101 - 35) / 2 = 33, column 25
+    frame[0:35] = 236  # the score area is cropped away
+    image = pg.preprocess_frame(frame, flatten=False)
+    assert image.sum() == 1 and image[33, 25] == 1
+    batch = pg.preprocess_frame(np.stack([frame, frame]))
+    assert batch.shape == (2, 6400)
+
+
+def test_lit_pixel_indices_are_the_ones_of_the_preprocessed_frame():
+    for frame in game_frames(10):
+        np.testing.assert_array_equal(pg.lit_pixel_indices(frame), np.flatnonzero(pg.preprocess_frame(frame)))
+
+
+# ---- returns -----------------------------------------------------------------------------
+def test_discounted_reward_to_go_restarts_at_every_point():
+    rewards = np.array([0, 0, 1, 0, -1], np.float32)
+    expected = np.array([0.25, 0.5, 1.0, -0.5, -1.0], np.float32)
+    np.testing.assert_allclose(pg.discounted_reward_to_go(rewards, 0.5), expected)
+
+
+def test_discounted_reward_to_go_of_games_side_by_side():
+    rewards = np.random.default_rng(0).choice([-1.0, 0.0, 0.0, 0.0, 1.0], size=(50, 3))
+    together = pg.discounted_reward_to_go(rewards, 0.9)
+    for column in range(3):
+        np.testing.assert_allclose(together[:, column], pg.discounted_reward_to_go(rewards[:, column], 0.9))
+
+
+def test_normalize():
+    values = np.random.default_rng(0).normal(3.0, 5.0, size=1000)
+    normalised = pg.normalize(values)
+    assert abs(normalised.mean()) < 1e-5 and abs(normalised.std() - 1) < 1e-4
+
+
+# ---- the network, sampling, the loss --------------------------------------------------------
+def test_sparse_and_dense_forward_agree():
+    torch.manual_seed(0)
+    policy = pg.PolicyNetwork(input_size=50, hidden_size=8, actions=(2, 3), value_head=True)
+    torch.nn.init.normal_(policy.logits_layer.weight)
+    dense = torch.zeros(3, 50)
+    dense[0, [1, 7]] = torch.tensor([1.0, -1.0])
+    dense[2, [0, 49, 20]] = 1.0  # row 1 stays empty
+    rows, columns = np.nonzero(dense.numpy())
+    sparse = pg.sparse_batch(rows, columns, dense.numpy()[rows, columns], num_rows=3)
+    logits_dense, values_dense = policy(dense)
+    logits_sparse, values_sparse = policy.forward_sparse(*sparse)
+    torch.testing.assert_close(logits_dense, logits_sparse)
+    torch.testing.assert_close(values_dense, values_sparse)
+    assert logits_dense.shape == (3, 2) and values_dense.shape == (3,)
+
+
+def test_a_new_policy_is_uniform():
+    policy = pg.PolicyNetwork()
+    logits, value = policy(torch.rand(4, 6400))
+    torch.testing.assert_close(torch.softmax(logits, -1), torch.full((4, 2), 0.5))
+    assert value is None
+
+
+def test_predict_takes_the_most_likely_action_and_sample_follows_the_probabilities():
+    logits = torch.log(torch.tensor([[0.2, 0.8], [0.9, 0.1], [0.5, 0.5]]))
+    assert pg.predict_actions(logits).tolist() == [1, 0, 0]
+    generator = torch.Generator().manual_seed(0)
+    draws = pg.sample_actions(logits.repeat(2000, 1), generator).float().reshape(2000, 3)
+    np.testing.assert_allclose(draws.mean(0).numpy(), [0.8, 0.1, 0.5], atol=0.05)
+    certain = torch.tensor([[-50.0, 50.0]] * 5)
+    assert pg.sample_actions(certain).tolist() == [1] * 5
+
+
+def test_policy_gradient_loss_value_and_direction():
+    logits = torch.zeros(2, 2, requires_grad=True)
+    actions = torch.tensor([0, 1])
+    advantages = torch.tensor([1.0, -1.0])
+    loss = pg.policy_gradient_loss(logits, actions, advantages)
+    # -mean(log 0.5 * 1 + log 0.5 * -1) = 0
+    assert abs(loss.item()) < 1e-6
+    loss.backward()
+    # A step against the gradient makes action 0 likelier in row 0 and action 1 less likely in row 1.
+    assert logits.grad[0, 0] < 0 and logits.grad[1, 1] > 0
+    only_good = pg.policy_gradient_loss(torch.zeros(1, 2), torch.tensor([0]), torch.tensor([2.0]))
+    assert only_good.item() == pytest.approx(2 * np.log(2), rel=1e-5)
+
+
+# ---- inputs ----------------------------------------------------------------------------------
+def test_inputs_difference_and_frame_and_difference():
+    frames = game_frames(3)
+    difference = pg.PongInputs("difference")
+    both = pg.PongInputs("frame_and_difference")
+    assert difference.size == 6400 and both.size == 12800
+    first = difference.dense(frames[:1])
+    assert first.shape == (1, 6400) and not first.any()  # no previous frame: zero difference
+    second = difference.dense(frames[1:2])[0]
+    np.testing.assert_array_equal(second, pg.preprocess_frame(frames[1]) - pg.preprocess_frame(frames[0]))
+    both.dense(frames[:1])
+    second_both = both.dense(frames[1:2])[0]
+    np.testing.assert_array_equal(second_both[:6400], pg.preprocess_frame(frames[1]))
+    np.testing.assert_array_equal(second_both[6400:], second)
+
+
+@pytest.mark.parametrize("kind, block_sizes", [("frame_and_difference", (1,)), ("frame_and_difference", (1, 2, 4, 8)),
+                                               ("difference", (1, 8))])
+def test_sparse_inputs_are_the_nonzero_dense_inputs_of_several_games(kind, block_sizes):
+    games = [game_frames(4, seed) for seed in range(3)]
+    dense, sparse = pg.PongInputs(kind, 3, block_sizes), pg.PongInputs(kind, 3, block_sizes)
+    for step in range(4):
+        frames = [game[step] for game in games]
+        expected = dense.dense(frames)
+        assert expected.shape == (3, dense.size)
+        rows, columns, values = sparse(frames)
+        rebuilt = np.zeros(expected.shape, np.float32)
+        np.add.at(rebuilt, (rows, columns), values)  # a block with several lit pixels adds up
+        np.testing.assert_array_equal(rebuilt, expected)
+        assert np.all(np.diff(rows) >= 0)
+
+
+def test_block_sums():
+    inputs = pg.PongInputs("frame_and_difference", 1, block_sizes=(1, 8))
+    assert inputs.size == 2 * (6400 + 100)
+    frame = game_frames(1)[0]
+    features = inputs.dense([frame])[0]
+    pixels = pg.preprocess_frame(frame, flatten=False)
+    np.testing.assert_array_equal(features[6400:6500], pixels.reshape(10, 8, 10, 8).sum((1, 3)).ravel())
+    assert not features[6500:].any()  # the first difference is zero
+
+
+def test_unknown_input_kind_or_block_size():
+    with pytest.raises(ValueError, match="input kind"):
+        pg.PongInputs("pixels")
+    with pytest.raises(ValueError, match="block_sizes"):
+        pg.PongInputs("difference", block_sizes=(3,))
+
+
+# ---- baseline, evaluation --------------------------------------------------------------------
+def test_ball_tracker_moves_towards_the_ball():
+    env = PixelPongEnv()
+    env.reset(seed=0)
+    env.ball_x, env.ball_y = 100.0, 40.0  # above the paddle (which starts mid-field)
+    env._draw_full_screen()
+    assert pg.ball_tracker_action(env.render() if env.render_mode else env._screen.copy()) == pg.UP
+    env.ball_y = 180.0
+    env._draw_full_screen()
+    assert pg.ball_tracker_action(env._screen.copy()) == pg.DOWN
+
+
+def test_play_game_and_evaluate_return_game_scores():
+    env = PixelPongEnv(points_to_win=2)
+    total, steps = pg.play_game(env, pg.ball_tracker_action, seed=0)
+    assert -2 <= total <= 2 and steps > 0
+    config = pg.TrainConfig(env_kwargs=dict(points_to_win=2))
+    returns = pg.evaluate(pg.make_policy(config), config, games=2)
+    assert len(returns) == 2 and all(-2 <= r <= 2 for r in returns)
+
+
+# ---- training ----------------------------------------------------------------------------------
+def test_step_buffer_uses_finished_points_only_and_keeps_the_rest():
+    buffer = pg._StepBuffer(num_games=2)
+    # Game 0 finishes a point at step 2; game 1 at step 1; both then play on.
+    rewards = [[0, 0], [0, -1], [1, 0], [0, 0]]
+    for t, step_rewards in enumerate(rewards):
+        rows = np.array([0, 1])
+        columns = np.array([t, 100 + t])
+        buffer.add(rows, columns, np.ones(2, np.float32), np.array([t % 2, 1]), np.array(step_rewards, np.float32),
+                   np.zeros(2, bool))
+    assert buffer.finished_steps() == 3 + 2
+    indices, offsets, signs, actions, reward_to_go = buffer.take(gamma=0.5)
+    # Usable steps, time-major: (t0,g0) (t0,g1) (t1,g0) (t1,g1) (t2,g0).
+    assert indices.tolist() == [0, 100, 1, 101, 2]
+    assert offsets.tolist() == [0, 1, 2, 3, 4]
+    np.testing.assert_allclose(reward_to_go.numpy(), [0.25, -0.5, 0.5, -1.0, 1.0])
+    assert actions.tolist() == [0, 1, 1, 1, 0]
+    assert buffer.finished_steps() == 0
+    assert len(buffer.actions) == 2  # steps 2 and 3 kept: game 1's point is not over
+    buffer.add(np.array([0, 1]), np.array([9, 109]), np.ones(2, np.float32), np.array([0, 0]),
+               np.array([0, 1], np.float32), np.zeros(2, bool))
+    indices, _, _, _, reward_to_go = buffer.take(gamma=0.5)
+    assert indices.tolist() == [102, 103, 109]
+    np.testing.assert_allclose(reward_to_go.numpy(), [0.25, 0.5, 1.0])
+
+
+@pytest.mark.parametrize("config", [pg.TrainConfig(num_envs=4, batch_steps=150, hidden_size=32),
+                                    pg.TrainConfig.plain(num_envs=4, batch_steps=150, hidden_size=32)])
+def test_train_runs_records_history_and_is_seeded(config):
+    policy_a, history = pg.train(config, seed=1, max_env_steps=800, progress=False)
+    policy_b, _ = pg.train(config, seed=1, max_env_steps=800, progress=False)
+    assert history.env_steps[-1] <= 800 and len(history.env_steps) >= 2
+    lengths = {len(values) for values in history.as_dict().values()}
+    assert len(lengths) == 1
+    for a, b in zip(policy_a.parameters(), policy_b.parameters()):
+        torch.testing.assert_close(a, b)
+    assert not torch.equal(policy_a.logits_layer.weight, torch.zeros_like(policy_a.logits_layer.weight))
+
+
+def test_two_processes_play_the_same_games_as_one():
+    config = pg.TrainConfig(num_envs=6, batch_steps=150, hidden_size=16)
+    one, history_one = pg.train(config, seed=3, max_env_steps=900, progress=False)
+    two, history_two = pg.train(dataclasses.replace(config, num_workers=2), seed=3, max_env_steps=900, progress=False)
+    assert history_one.env_steps == history_two.env_steps
+    for a, b in zip(one.parameters(), two.parameters()):
+        torch.testing.assert_close(a, b)
+
+
+def test_train_needs_a_budget():
+    with pytest.raises(ValueError, match="budget"):
+        pg.train(pg.TrainConfig(), seed=0)
+    with pytest.raises(ValueError, match="num_workers"):
+        pg.train(pg.TrainConfig(num_workers=3), seed=0, max_env_steps=10)
+
+
+# ---- checkpoints -----------------------------------------------------------------------------
+def test_save_and_load_policy_round_trip(tmp_path):
+    policy = pg.make_policy(pg.TrainConfig(hidden_size=16))
+    torch.nn.init.normal_(policy.logits_layer.weight)
+    path = tmp_path / "nested" / "policy.pt"
+    pg.save_policy(policy, path)
+    restored = pg.load_policy(pg.make_policy(pg.TrainConfig(hidden_size=16)), path)
+    for a, b in zip(policy.state_dict().values(), restored.state_dict().values()):
+        torch.testing.assert_close(a, b)
+    assert [p.name for p in path.parent.iterdir()] == ["policy.pt"]  # no temp file left
+
+
+def test_load_policy_errors(tmp_path):
+    policy = pg.make_policy(pg.TrainConfig(hidden_size=16))
+    with pytest.raises(CheckpointError):
+        pg.load_policy(policy, tmp_path / "missing.pt")
+    corrupted = tmp_path / "corrupted.pt"
+    pg.save_policy(policy, corrupted)
+    corrupted.write_bytes(corrupted.read_bytes()[:100])
+    with pytest.raises(CheckpointError):
+        pg.load_policy(policy, corrupted)
+    other = tmp_path / "other.pt"
+    pg.save_policy(pg.make_policy(pg.TrainConfig(hidden_size=8)), other)
+    with pytest.raises(CheckpointError, match="hidden_weight"):
+        pg.load_policy(policy, other)
