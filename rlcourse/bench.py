@@ -9,8 +9,9 @@ Usage::
 
 Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
 ``RLCOURSE_SEED=<seed>`` and ``RLCOURSE_RESULTS_DIR=results/``; the lesson's own
-``rlcourse.record_result`` call writes ``results/NN_seed<seed>.json``. The table gives the
-median of each metric over seeds with its range.
+``rlcourse.record_result`` call writes ``results/NN_seed<seed>.json``, and the executed notebook
+is kept as ``runs/bench/NN_name_seed<seed>.ipynb``. The table gives the median of each metric over
+seeds with its range.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from rlcourse.paths import REPO_ROOT
+from rlcourse.paths import REPO_ROOT, runs_dir
 from rlcourse.results import RESULTS_VARIABLE, read_results
 
 README_BEGIN = "<!-- results table: written by python -m rlcourse.bench --readme -->"
@@ -59,8 +60,11 @@ def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int, threa
     if threads is not None:
         env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
     start = time.perf_counter()
-    nbclient.NotebookClient(notebook, timeout=timeout_s, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}}).execute(env=env)
+    try:
+        nbclient.NotebookClient(notebook, timeout=timeout_s, kernel_name="python3",
+                                resources={"metadata": {"path": str(path.parent)}}).execute(env=env)
+    finally:  # the executed copy, outputs and all, to look at (git-ignored)
+        nbformat.write(notebook, runs_dir("bench") / f"{path.stem}_seed{seed}.ipynb")
     return time.perf_counter() - start
 
 
