@@ -17,14 +17,7 @@ from rlcourse.envs.pixel_pong import (
 )
 
 
-def classic_prepro(frame: np.ndarray) -> np.ndarray:
-    """Karpathy's pg-pong preprocessing, verbatim: (210, 160, 3) -> (80, 80) of 0/1."""
-    image = frame[35:195]
-    image = image[::2, ::2, 0].copy()
-    image[image == 144] = 0
-    image[image == 109] = 0
-    image[image != 0] = 1
-    return image
+from classic_pong import classic_prepro  # noqa: E402  (tests/ is on the path under pytest)
 
 
 def play(env, actions, seed):

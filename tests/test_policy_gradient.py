@@ -11,14 +11,12 @@ from rlcourse.checkpoints import CheckpointError
 from rlcourse.envs.pixel_pong import PixelPongEnv
 
 
+from classic_pong import classic_prepro as classic_prepro_80x80  # noqa: E402  (tests/ is on the path)
+
+
 def classic_prepro(frame: np.ndarray) -> np.ndarray:
-    """Karpathy's pg-pong ``prepro``, verbatim, returning (6400,) float."""
-    image = frame[35:195]
-    image = image[::2, ::2, 0].copy()
-    image[image == 144] = 0
-    image[image == 109] = 0
-    image[image != 0] = 1
-    return image.astype(float).ravel()
+    """Karpathy's ``prepro`` as pg-pong feeds it to the network: (6400,) float."""
+    return classic_prepro_80x80(frame).astype(float).ravel()
 
 
 def game_frames(count: int, seed: int = 0) -> list[np.ndarray]:
