@@ -17,7 +17,7 @@ import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)
 from rlcourse.budgets import budget, is_quick, seed_everything, training_seed  # noqa: E402
 from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
 from rlcourse.evaluation import ActionSpaceError, EvaluationResult, evaluate  # noqa: E402
-from rlcourse.exercises import NotDoneYet, check, exercise  # noqa: E402
+from rlcourse.exercises import check, exercise  # noqa: E402
 from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
 from rlcourse.paths import runs_dir  # noqa: E402
 from rlcourse.progress import progress_bar  # noqa: E402

@@ -14,7 +14,7 @@ followed by a check cell::
     rlcourse.check(discounted_return, [dict(rewards=np.ones(3), gamma=0.5), ...])
 
 The generator (``python -m rlcourse.build_notebooks``) replaces each solution region with a
-stub that raises :class:`NotDoneYet`. Calling an unfinished exercise then runs the reference
+stub that raises ``NotImplementedError``. Calling an unfinished exercise then runs the reference
 instead and says so once, so the whole lesson runs before any exercise is done.
 """
 
@@ -28,15 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 
-class NotDoneYet(NotImplementedError):
-    """Raised by the stub of an exercise the learner has not written yet."""
-
-
 def exercise(number: str, *, reference: Callable) -> Callable[[Callable], Callable]:
     """Mark a function as exercise ``number`` with its ``reference`` implementation.
 
     The decorated function behaves like the learner's function; while its body is still the
-    stub (it raises :class:`NotDoneYet` or ``NotImplementedError``), it calls ``reference``
+    stub (it raises ``NotImplementedError``), it calls ``reference``
     instead and prints one line saying so.
     """
 

@@ -40,9 +40,6 @@ def test_a_checkpoint_of_another_network_says_which_shapes_differ(tmp_path):
 def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
     path = atomic_write_bytes(tmp_path / "x.bin", b"good")
 
-    class Boom(bytes):
-        pass
-
     with pytest.raises(TypeError):
         atomic_write_bytes(path, object())  # cannot be written
     assert path.read_bytes() == b"good"

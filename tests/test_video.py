@@ -46,10 +46,8 @@ def test_show_video_rejects_frames_that_are_not_images():
 
 
 def test_a_short_clip_is_small(tmp_path):
-    rng = np.random.default_rng(0)
     frames = [np.full((240, 320, 3), 40, np.uint8) for _ in range(60)]
     for i, frame in enumerate(frames):  # a moving square
         frame[100:140, 5 * i:5 * i + 40] = (200, 50, 50)
     path = save_video(frames, tmp_path / "clip.mp4", fps=30)
     assert 0 < path.stat().st_size < 150_000
-    del rng
