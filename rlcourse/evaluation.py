@@ -23,12 +23,20 @@ class EvaluationResult:
     lengths: list[int]
     success_rate: float | None = None  # None when the env reports no success
     successes: list[bool] = field(default_factory=list)
+    collision_rate: float | None = None  # None when the env reports no collisions
+    collisions: list[bool] = field(default_factory=list)
+
+    @property
+    def mean_length(self) -> float:
+        return float(np.mean(self.lengths))
 
     def __str__(self) -> str:
         text = (f"return {self.mean_return:.1f} +- {self.std_return:.1f} over {len(self.returns)} episodes, "
-                f"mean length {np.mean(self.lengths):.0f}")
+                f"mean length {self.mean_length:.0f}")
         if self.success_rate is not None:
-            text += f", success {100 * self.success_rate:.0f}%"
+            text += f", success {100 * self.success_rate:.1f}%"
+        if self.collision_rate is not None:
+            text += f", collisions {100 * self.collision_rate:.1f}%"
         return text
 
 
@@ -73,6 +81,57 @@ def evaluate(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], episodes:
         mean_return=float(np.mean(returns)), std_return=float(np.std(returns)), returns=returns,
         lengths=lengths, success_rate=float(np.mean(successes)) if reports_success else None,
         successes=successes,
+    )
+
+
+def evaluate_vector_env(envs: gym.vector.VectorEnv, policy: Callable[[np.ndarray], np.ndarray],
+                        episodes: int = 500, seed: int = 0) -> EvaluationResult:
+    """Like :func:`evaluate`, with all sub-envs of a vector env running episodes at once.
+
+    Sub-env i is seeded with ``seed + i`` and counts its first ``ceil(episodes / num_envs)``
+    episodes (so short episodes are not over-represented); the first ``episodes`` of those,
+    in sub-env order, are summarised. Success and collisions are read from the final
+    infos' ``is_success`` and ``collision`` where the env reports them.
+
+    Args:
+        envs: a vector env with same-step autoreset that reports ``final_info``
+            (e.g. :class:`rlcourse.envs.diff_drive_nav.DiffDriveNavVectorEnv`).
+        policy: maps a batch of observations (N, ...) to a batch of actions (N, ...).
+        episodes: how many episodes in all.
+        seed: the first sub-env's seed.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    mode = envs.metadata.get("autoreset_mode")
+    if mode not in (gym.vector.AutoresetMode.SAME_STEP, "SameStep"):
+        raise ValueError(f"evaluate_vector_env needs a same-step autoreset vector env, got autoreset mode {mode}")
+    num_envs = envs.num_envs
+    per_env = -(-episodes // num_envs)
+    records: list[list[tuple[float, int, bool | None, bool | None]]] = [[] for _ in range(num_envs)]
+    totals, lengths = np.zeros(num_envs), np.zeros(num_envs, dtype=int)
+    obs, _ = envs.reset(seed=seed)
+    while min(len(r) for r in records) < per_env:
+        action = np.asarray(policy(obs))
+        if action.shape != envs.action_space.shape:
+            raise ActionSpaceError(f"The policy returned actions of shape {action.shape} for {num_envs} envs; "
+                                   f"the vector env expects shape {envs.action_space.shape}.")
+        obs, reward, terminated, truncated, info = envs.step(action)
+        totals += reward
+        lengths += 1
+        for i in np.flatnonzero(terminated | truncated):
+            final = info["final_info"]
+            success = bool(final["is_success"][i]) if "is_success" in final else None
+            collision = bool(final["collision"][i]) if "collision" in final else None
+            records[i].append((float(totals[i]), int(lengths[i]), success, collision))
+            totals[i], lengths[i] = 0.0, 0
+    kept = [episode for per_sub_env in records for episode in per_sub_env[:per_env]][:episodes]
+    returns = [r for r, _, _, _ in kept]
+    successes = [s for _, _, s, _ in kept if s is not None]
+    collisions = [c for _, _, _, c in kept if c is not None]
+    return EvaluationResult(
+        mean_return=float(np.mean(returns)), std_return=float(np.std(returns)), returns=returns,
+        lengths=[n for _, n, _, _ in kept], success_rate=float(np.mean(successes)) if successes else None,
+        successes=successes, collision_rate=float(np.mean(collisions)) if collisions else None, collisions=collisions,
     )
 
 

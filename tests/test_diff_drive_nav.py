@@ -10,6 +10,7 @@ from rlcourse.envs.diff_drive_nav import (
     LEVELS,
     ROBOT_RADIUS,
     DiffDriveNavEnv,
+    DiffDriveNavVectorEnv,
     Layout,
     capsule_clearance,
     navigation_reward,
@@ -198,6 +199,49 @@ def test_works_in_a_sync_vector_env():
     obs, reward, terminated, truncated, info = envs.step(np.zeros((3, 2), dtype=np.float32))
     assert reward.shape == (3,) and "reward_progress" in info
     envs.close()
+
+
+@pytest.mark.parametrize("level", ["default", "hard"])
+def test_the_batched_vector_env_matches_single_envs_step_for_step(level):
+    """Sub-env i of DiffDriveNavVectorEnv(seed=s) is DiffDriveNavEnv(seed=s + i), across autoresets too."""
+    num_envs = 3
+    envs = DiffDriveNavVectorEnv(num_envs, nthread=2, level=level, max_episode_steps=60)
+    singles = [DiffDriveNavEnv(level=level, max_episode_steps=60) for _ in range(num_envs)]
+    obs, _ = envs.reset(seed=20)
+    expected = np.stack([env.reset(seed=20 + i)[0] for i, env in enumerate(singles)])
+    np.testing.assert_array_equal(obs, expected)
+    rng = np.random.default_rng(1)
+    episodes_ended = 0
+    for _ in range(150):
+        actions = rng.uniform(-1, 1, size=(num_envs, 2)).astype(np.float32)
+        obs, reward, terminated, truncated, info = envs.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, single_reward, single_term, single_trunc, single_info = env.step(actions[i])
+            assert (terminated[i], truncated[i]) == (single_term, single_trunc)
+            assert reward[i] == pytest.approx(single_reward, abs=1e-12)
+            assert info["collision"][i] == single_info["collision"]
+            if single_term or single_trunc:
+                episodes_ended += 1
+                np.testing.assert_array_equal(info["final_obs"][i], single_obs)
+                assert info["final_info"]["is_success"][i] == single_info["is_success"]
+                assert info["final_info"]["_is_success"][i]
+                single_obs, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], single_obs)
+    assert episodes_ended >= num_envs  # the autoreset path was exercised
+    envs.close()
+
+
+def test_the_batched_vector_env_explains_bad_input():
+    envs = DiffDriveNavVectorEnv(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        envs.step(np.zeros((2, 2)))
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2, 2\)"):
+        envs.step(np.zeros(2))
+    with pytest.raises(ValueError, match="render"):
+        DiffDriveNavVectorEnv(2, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="one seed per env"):
+        envs.reset(seed=[1, 2, 3])
 
 
 def test_renders_top_down_frames():

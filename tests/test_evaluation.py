@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import rlcourse
-from rlcourse.evaluation import ActionSpaceError, as_valid_action
+from rlcourse.evaluation import ActionSpaceError, as_valid_action, evaluate
 
 
 class CoinEnv(gym.Env):
@@ -86,3 +86,25 @@ def test_a_policy_with_memory_is_reset_at_every_episode():
     policy = CountingPolicy()
     rlcourse.evaluate(CoinEnv(), policy, episodes=3)
     assert policy.resets == 3
+
+
+def steer_to_goal(obs):
+    """Drive toward the goal's bearing (obs 37, 38 of DiffDriveNav): (N, 41) or (41,) -> actions."""
+    obs = np.asarray(obs)
+    return np.stack([obs[..., 37], 2 * obs[..., 38]], axis=-1).astype(np.float32)
+
+
+def test_evaluate_vector_env_counts_the_same_episodes_as_evaluate():
+    from rlcourse.envs.diff_drive_nav import DiffDriveNavEnv, DiffDriveNavVectorEnv
+    from rlcourse.evaluation import evaluate_vector_env
+
+    single = evaluate(DiffDriveNavEnv(), steer_to_goal, episodes=4, seed=30)
+    batched = evaluate_vector_env(DiffDriveNavVectorEnv(4), steer_to_goal, episodes=4, seed=30)
+    assert batched.returns == pytest.approx(single.returns)
+    assert batched.lengths == single.lengths
+    assert batched.successes == single.successes
+    assert len(batched.collisions) == 4 and batched.collision_rate is not None
+    more = evaluate_vector_env(DiffDriveNavVectorEnv(4), steer_to_goal, episodes=10, seed=30)
+    assert len(more.returns) == 10 and more.returns[0] == pytest.approx(single.returns[0])
+    with pytest.raises(ValueError, match="same-step"):
+        evaluate_vector_env(gym.vector.SyncVectorEnv([DiffDriveNavEnv]), steer_to_goal, episodes=1)

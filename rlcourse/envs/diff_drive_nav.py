@@ -14,6 +14,7 @@ from typing import Any
 
 import gymnasium as gym
 import mujoco
+import mujoco.batch
 import numpy as np
 from gymnasium import spaces
 
@@ -239,10 +240,12 @@ def wheel_speeds(linear_velocity: float, angular_velocity: float, wheel_separati
     return (linear_velocity - angular_velocity * half) / wheel_radius, (linear_velocity + angular_velocity * half) / wheel_radius
 
 
-def navigation_reward(previous_goal_distance: float, goal_distance: float, collision: bool, reached_goal: bool, *,
+def navigation_reward(previous_goal_distance, goal_distance, collision, reached_goal, *,
                       progress_reward_weight: float, step_reward: float, collision_reward: float,
-                      goal_reward: float) -> dict[str, float]:
+                      goal_reward: float) -> dict[str, float | np.ndarray]:
     """The reward terms of one step; the reward is their sum.
+
+    Works on one env's floats and bools, or on (N,) arrays of N envs (then each term is (N,)).
 
     Args:
         previous_goal_distance, goal_distance: robot-goal distance before and after the step (m).
@@ -253,12 +256,49 @@ def navigation_reward(previous_goal_distance: float, goal_distance: float, colli
         ``{"progress": w_p (d_before - d_after), "step": step_reward,
         "collision": collision_reward or 0, "goal": goal_reward or 0}``.
     """
-    return {
-        "progress": progress_reward_weight * (previous_goal_distance - goal_distance),
-        "step": step_reward,
-        "collision": collision_reward if collision else 0.0,
-        "goal": goal_reward if reached_goal and not collision else 0.0,
+    collision, reached_goal = np.asarray(collision, dtype=bool), np.asarray(reached_goal, dtype=bool)
+    terms = {
+        "progress": progress_reward_weight * (np.asarray(previous_goal_distance) - np.asarray(goal_distance)),
+        "step": np.full(collision.shape, step_reward),
+        "collision": np.where(collision, collision_reward, 0.0),
+        "goal": np.where(reached_goal & ~collision, goal_reward, 0.0),
     }
+    return {name: float(value) if np.ndim(value) == 0 else value for name, value in terms.items()}
+
+
+def heading_from_quaternion(quat: np.ndarray) -> np.ndarray:
+    """(..., 4) MuJoCo quaternions (w, x, y, z) -> (...) the yaw angle (rad) of the body's x axis."""
+    w, x, y, z = np.moveaxis(np.asarray(quat), -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def navigation_observations(root_qpos: np.ndarray, root_qvel: np.ndarray, ranges: np.ndarray,
+                            goals: np.ndarray, lidar_range: float) -> np.ndarray:
+    """The observations of N robots (see the table in :class:`DiffDriveNavEnv`).
+
+    Args:
+        root_qpos: (N, 7) the robots' free-joint positions (x, y, z, quaternion w, x, y, z).
+        root_qvel: (N, 6) their free-joint velocities (linear in the world frame, angular in the body's).
+        ranges: (N, R) the rangefinders' raw readings (m; -1 where nothing is hit).
+        goals: (N, 2) the goals' x, y (m).
+        lidar_range: the lidar's maximum range (m).
+
+    Returns:
+        (N, R + 5) float32.
+    """
+    heading = heading_from_quaternion(root_qpos[:, 3:7])
+    dx, dy = goals[:, 0] - root_qpos[:, 0], goals[:, 1] - root_qpos[:, 1]
+    c, s = np.cos(heading), np.sin(heading)
+    ahead, left = c * dx + s * dy, -s * dx + c * dy  # the goal in the robot's frame
+    distance = np.hypot(dx, dy)
+    safe = np.maximum(distance, 1e-9)
+    bearing_cos = np.where(distance > 1e-9, ahead / safe, 1.0)
+    bearing_sin = np.where(distance > 1e-9, left / safe, 0.0)
+    forward_speed = np.clip(c * root_qvel[:, 0] + s * root_qvel[:, 1], -MAX_SPEED_OBS, MAX_SPEED_OBS)
+    yaw_rate = np.clip(root_qvel[:, 5], -MAX_YAW_RATE_OBS, MAX_YAW_RATE_OBS)
+    ranges = np.where((ranges < 0) | (ranges > lidar_range), lidar_range, ranges)  # -1: no hit
+    return np.concatenate([ranges / lidar_range, np.stack([distance, bearing_cos, bearing_sin, forward_speed,
+                                                           yaw_rate], axis=1)], axis=1).astype(np.float32)
 
 
 class DiffDriveNavEnv(gym.Env):
@@ -335,7 +375,7 @@ class DiffDriveNavEnv(gym.Env):
     (Counts are drawn; an obstacle with no free place left is left out: on the hard level
     about 10 of the posts and boxes fit, 7-13 over 200 seeds, beside the dead ends.)
 
-    The physics runs at 0.02 s per step, `frame_skip` = 5 physics steps per env step (10 Hz).
+    The physics runs at 0.025 s per step, `frame_skip` = 4 physics steps per env step (10 Hz).
 
     ## Episode End
     ### Termination
@@ -365,7 +405,7 @@ class DiffDriveNavEnv(gym.Env):
     | `max_linear_speed`       | **float**     | `0.5`       | m/s for action[0] = 1                                           |
     | `max_angular_speed`      | **float**     | `2.0`       | rad/s for action[1] = 1                                         |
     | `lidar_range`            | **float**     | `4.0`       | m; longer readings are reported as this                         |
-    | `frame_skip`             | **int**       | `5`         | physics steps (0.02 s each) per env step                        |
+    | `frame_skip`             | **int**       | `4`         | physics steps (0.025 s each) per env step                       |
     | `render_mode`            | **str\|None** | `None`      | `"rgb_array"` renders `camera` (shadows off, for CPU speed)     |
     | `camera`                 | **str**       | `"top"`     | `"top"` (the whole arena from above) or `"chase"` (behind the robot) |
     | `width`, `height`        | **int**       | `480`       | frame size in pixels (at most 640)                              |
@@ -377,7 +417,7 @@ class DiffDriveNavEnv(gym.Env):
     def __init__(self, level: str = "default", max_episode_steps: int | None = None, *,
                  progress_reward_weight: float = 5.0, step_reward: float = -0.01, collision_reward: float = -5.0,
                  goal_reward: float = 5.0, goal_radius: float = 0.3, max_linear_speed: float = 0.5,
-                 max_angular_speed: float = 2.0, lidar_range: float = 4.0, frame_skip: int = 5,
+                 max_angular_speed: float = 2.0, lidar_range: float = 4.0, frame_skip: int = 4,
                  render_mode: str | None = None, camera: str = "top", width: int = 480, height: int = 480,
                  show_lidar: bool = True):
         if level not in LEVELS:
@@ -403,7 +443,10 @@ class DiffDriveNavEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         model = self.model
         self.dt = model.opt.timestep * self.frame_skip
-        self.num_rays = int(model.nsensordata)
+        rangefinders = np.flatnonzero(model.sensor_type == mujoco.mjtSensor.mjSENS_RANGEFINDER)
+        self.num_rays = len(rangefinders)
+        self._lidar_adr = model.sensor_adr[rangefinders]
+        self._contact_adr = int(model.sensor_adr[model.sensor("bumper_contacts").id])
         self._robot_qpos = model.jnt_qposadr[model.joint("root").id]
         self._robot_qvel = model.jnt_dofadr[model.joint("root").id]
         self._bumper = model.geom("bumper").id
@@ -432,48 +475,57 @@ class DiffDriveNavEnv(gym.Env):
     def robot_pose(self) -> np.ndarray:
         """(x, y, heading): the robot's centre (m) and heading (rad) now."""
         qpos = self.data.qpos[self._robot_qpos:self._robot_qpos + 7]
-        w, x, y, z = qpos[3:7]
-        heading = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        return np.array([qpos[0], qpos[1], heading])
+        return np.array([qpos[0], qpos[1], heading_from_quaternion(qpos[3:7])])
 
     def lidar_ranges(self) -> np.ndarray:
         """(num_rays,) the rangefinders' readings in metres, capped at ``lidar_range``."""
-        ranges = self.data.sensordata[:self.num_rays].copy()
+        ranges = self.data.sensordata[self._lidar_adr].copy()
         ranges[(ranges < 0) | (ranges > self.lidar_range)] = self.lidar_range  # -1: no hit
         return ranges
 
-    def _observation(self) -> np.ndarray:
-        x, y, heading = self.robot_pose()
-        dx, dy = self.layout.goal[0] - x, self.layout.goal[1] - y
-        c, s = np.cos(heading), np.sin(heading)
-        ahead, left = c * dx + s * dy, -s * dx + c * dy  # the goal in the robot's frame
-        distance = float(np.hypot(dx, dy))
-        qvel = self.data.qvel[self._robot_qvel:self._robot_qvel + 6]
-        # a free joint's linear velocity is in the world frame, its angular velocity in the body's
-        forward_speed = np.clip(c * qvel[0] + s * qvel[1], -MAX_SPEED_OBS, MAX_SPEED_OBS)
-        yaw_rate = np.clip(qvel[5], -MAX_YAW_RATE_OBS, MAX_YAW_RATE_OBS)
-        bearing = (ahead / distance, left / distance) if distance > 1e-9 else (1.0, 0.0)
-        return np.concatenate([self.lidar_ranges() / self.lidar_range,
-                               [distance, bearing[0], bearing[1], forward_speed, yaw_rate]]).astype(np.float32)
+    def _observations(self, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
+                      goals: np.ndarray) -> np.ndarray:
+        """(N, nq), (N, nv), (N, nsensordata) of N simulations, (N, 2) goals -> (N, obs size) observations."""
+        return navigation_observations(qpos[:, self._robot_qpos:self._robot_qpos + 7],
+                                       qvel[:, self._robot_qvel:self._robot_qvel + 6],
+                                       sensordata[:, self._lidar_adr], goals, self.lidar_range)
 
-    def _collided(self) -> bool:
+    def _observation(self) -> np.ndarray:
+        return self._observations(self.data.qpos[None], self.data.qvel[None], self.data.sensordata[None],
+                                  np.asarray(self.layout.goal)[None])[0]
+
+    def _collided(self, sensordata: np.ndarray) -> np.ndarray:
         # The bitmasks let the bumper touch only obstacles and walls: any bumper contact is a collision.
-        return bool(np.any(self.data.contact.geom[:self.data.ncon] == self._bumper))
+        return sensordata[..., self._contact_adr] > 0
+
+    def _wheel_commands(self, actions: np.ndarray) -> np.ndarray:
+        """(..., 2) actions (v, w) in [-1, 1] (clipped) -> (..., 2) wheel speed commands (left, right) in rad/s."""
+        v, w = np.moveaxis(np.clip(actions, -1.0, 1.0), -1, 0)
+        left, right = wheel_speeds(v * self.max_linear_speed, w * self.max_angular_speed, self.wheel_separation,
+                                   self.wheel_radius)
+        return np.stack([left, right], axis=-1)
+
+    def _layout_state(self, layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A layout as (mocap_pos (nmocap, 3), mocap_quat (nmocap, 4), root qpos (7,)) of the model."""
+        mocap_pos = np.zeros((self.model.nmocap, 3))
+        mocap_quat = np.tile([1.0, 0.0, 0.0, 0.0], (self.model.nmocap, 1))
+        for name, mocap in self._obstacle_mocap.items():
+            if name in layout.obstacles:
+                x, y, yaw = layout.obstacles[name]
+                mocap_pos[mocap] = (x, y, self._obstacle_z[name])
+                mocap_quat[mocap] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+            else:
+                mocap_pos[mocap] = self._parked
+        mocap_pos[self._goal_mocap] = (layout.goal[0], layout.goal[1], 0.0)
+        x, y, heading = layout.robot_pose
+        root = np.array([x, y, 0.0, np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+        return mocap_pos, mocap_quat, root
 
     def _apply_layout(self, layout: Layout) -> None:
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
-        for name, mocap in self._obstacle_mocap.items():
-            if name in layout.obstacles:
-                x, y, yaw = layout.obstacles[name]
-                data.mocap_pos[mocap] = (x, y, self._obstacle_z[name])
-                data.mocap_quat[mocap] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-            else:
-                data.mocap_pos[mocap] = self._parked
-        data.mocap_pos[self._goal_mocap] = (layout.goal[0], layout.goal[1], 0.0)
-        x, y, heading = layout.robot_pose
-        data.qpos[self._robot_qpos:self._robot_qpos + 7] = (x, y, 0.0, np.cos(heading / 2), 0.0, 0.0,
-                                                           np.sin(heading / 2))
+        data.mocap_pos[:], data.mocap_quat[:], data.qpos[self._robot_qpos:self._robot_qpos + 7] = \
+            self._layout_state(layout)
         mujoco.mj_forward(model, data)
 
     # -- Gymnasium API ----------------------------------------------------------------------
@@ -495,8 +547,7 @@ class DiffDriveNavEnv(gym.Env):
             raise ValueError(f"action must have shape {self.action_space.shape} (v, w), got shape {action.shape}")
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite, got {action}")
-        v, w = np.clip(action, -1.0, 1.0) * (self.max_linear_speed, self.max_angular_speed)
-        self.data.ctrl[:] = wheel_speeds(v, w, self.wheel_separation, self.wheel_radius)
+        self.data.ctrl[:] = self._wheel_commands(action)
 
         # Rangefinders cost as much as the rest of a physics step: skip them in the substeps,
         # then compute them once. mj_forward also matters for correctness: after mj_step the
@@ -510,7 +561,7 @@ class DiffDriveNavEnv(gym.Env):
         obs = self._observation()
         previous, distance = self._goal_distance, float(obs[self.num_rays])
         self._goal_distance = distance
-        collision = self._collided()
+        collision = bool(self._collided(self.data.sensordata))
         success = distance <= self.goal_radius and not collision
         terms = navigation_reward(previous, distance, collision, success, **self.reward_weights)
         terminated = collision or success
@@ -539,3 +590,139 @@ class DiffDriveNavEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` DiffDriveNav envs stepped together by ``mujoco.batch.Batch`` on ``nthread`` threads.
+
+    Each sub-env is exactly a :class:`DiffDriveNavEnv` made with the same keyword arguments:
+    the same model, layouts, reward and observation. ``reset(seed=s)`` seeds sub-env i with
+    ``s + i``, so it draws the layouts that ``DiffDriveNavEnv().reset(seed=s + i)`` draws and,
+    given the same actions, follows the same trajectory. The physics of all sub-envs runs in
+    MuJoCo's C threads, outside the Python interpreter; the observations, rewards and resets
+    are computed for all sub-envs at once with numpy.
+
+    Autoreset is same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``): when a sub-env's
+    episode ends, ``step`` returns the first observation of its next episode, and
+    ``info["final_obs"]`` and ``info["final_info"]`` hold the last observation and info of
+    the one that ended (masks ``info["_final_obs"]``, ``info["final_info"]["_is_success"]``...).
+
+    Args:
+        num_envs: how many envs.
+        nthread: threads for the physics (0: one per CPU core).
+        **env_kwargs: :class:`DiffDriveNavEnv`'s keyword arguments (``level``, reward
+            weights, ...), except rendering ones; render with a single env.
+    """
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 16, nthread: int = 0, **env_kwargs):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError("DiffDriveNavVectorEnv does not render: make a single DiffDriveNavEnv with "
+                             "render_mode='rgb_array' for videos")
+        from gymnasium.vector.utils import batch_space
+
+        self.env = DiffDriveNavEnv(**env_kwargs)  # the template: model, spaces, layouts, reward weights
+        self.num_envs = int(num_envs)
+        self.single_observation_space = self.env.observation_space
+        self.single_action_space = self.env.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.batch = mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=True)
+        self._disable = self.batch.expand("opt.disableflags")
+        self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self._ctrl = self.batch.bind("ctrl")
+        self._mocap_pos, self._mocap_quat = self.batch.bind("mocap_pos"), self.batch.bind("mocap_quat")
+        self._sensordata = self.batch.bind("sensordata")
+        self._rngs: list[np.random.Generator] = []
+        self.layouts: list[Layout] = []
+        self._goals = np.zeros((self.num_envs, 2))
+        self._goal_distance = np.zeros(self.num_envs)
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+
+    def _reset_envs(self, ids: np.ndarray) -> None:
+        """Draw new layouts for sub-envs ``ids`` (each with its own generator) and put them in place."""
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        root = self.env._robot_qpos
+        for i in ids:
+            layout = sample_layout(self.env._capsules, self.env.level, self._rngs[i])
+            self.layouts[i] = layout
+            self._mocap_pos[i], self._mocap_quat[i], self._qpos[i, root:root + 7] = self.env._layout_state(layout)
+            self._goals[i] = layout.goal
+        self.batch.forward(ids)
+        self._steps[ids] = 0
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+        if options:
+            raise ValueError(f"DiffDriveNavVectorEnv.reset takes no options, got {sorted(options)}")
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            if len(seed) != self.num_envs:
+                raise ValueError(f"give one seed per env ({self.num_envs}), got {len(seed)}")
+            seeds = list(seed)
+        if seed is not None or not self._rngs:
+            self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+        self.layouts = [None] * self.num_envs
+        self._reset_envs(np.arange(self.num_envs))
+        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals)
+        self._goal_distance = obs[:, self.env.num_rays].astype(np.float64)
+        return obs, {"goal_distance": self._goal_distance.copy()}
+
+    def step(self, actions):
+        if not self.layouts:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != self.action_space.shape:
+            raise ValueError(f"actions must have shape {self.action_space.shape} (one (v, w) per env), "
+                             f"got shape {actions.shape}")
+        if not np.all(np.isfinite(actions)):
+            raise ValueError("actions must be finite")
+        self._ctrl[:] = self.env._wheel_commands(actions)
+        # As in DiffDriveNavEnv.step: no rangefinders in the substeps, then once at the new state.
+        sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self._disable[:] = self._disable.astype(np.int64) | sensor_bit
+        self.batch.step(nstep=self.env.frame_skip)
+        self._disable[:] = self._disable.astype(np.int64) & ~sensor_bit
+        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
+        self._steps += 1
+
+        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals)
+        previous, distance = self._goal_distance, obs[:, self.env.num_rays].astype(np.float64)
+        collision = self._collided()
+        success = (distance <= self.env.goal_radius) & ~collision
+        terms = navigation_reward(previous, distance, collision, success, **self.env.reward_weights)
+        reward = sum(terms.values())
+        terminated = collision | success
+        truncated = ~terminated & (self._steps >= self.env.max_episode_steps)
+        info = {f"reward_{name}": value for name, value in terms.items()}
+        info.update(goal_distance=distance, collision=collision, is_success=success)
+        self._goal_distance = distance
+
+        ended = np.flatnonzero(terminated | truncated)
+        if len(ended):
+            mask = terminated | truncated
+            final_obs = np.empty(self.num_envs, dtype=object)
+            for i in ended:
+                final_obs[i] = obs[i].copy()
+            info["final_obs"], info["_final_obs"] = final_obs, mask
+            final_info = {key: np.where(mask, value, np.zeros_like(value)) for key, value in info.items()
+                          if not key.startswith(("final", "_final"))}
+            final_info.update({f"_{key}": mask for key in list(final_info)})
+            info["final_info"], info["_final_info"] = final_info, mask
+            self._reset_envs(ended)
+            fresh = self.env._observations(self._qpos[ended], self._qvel[ended], self._sensordata[ended],
+                                           self._goals[ended])
+            obs[ended] = fresh
+            self._goal_distance[ended] = fresh[:, self.env.num_rays]
+        return obs, reward, terminated, truncated, info
+
+    def _collided(self) -> np.ndarray:
+        return self.env._collided(self._sensordata)
+
+    def close(self, **kwargs):
+        self.env.close()

@@ -21,7 +21,7 @@ obstacles never touch the floor or each other.
 -->
 <mujoco model="diff_drive_nav">
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.02" integrator="implicitfast"/>
+  <option timestep="0.025" integrator="implicitfast"/>
   <visual>
     <global offwidth="640" offheight="640"/>
     <quality shadowsize="0" offsamples="0"/>
@@ -193,5 +193,7 @@ obstacles never touch the floor or each other.
     <rangefinder name="lidar33" site="lidar33"/>
     <rangefinder name="lidar34" site="lidar34"/>
     <rangefinder name="lidar35" site="lidar35"/>
+    <!-- how many contacts the bumper has (it can touch only obstacles and walls): the collision flag -->
+    <contact name="bumper_contacts" geom1="bumper" num="1" data="found"/>
   </sensor>
 </mujoco>

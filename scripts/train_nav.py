@@ -1,0 +1,73 @@
+"""Train PPO on DiffDriveNav-v0 from the command line and evaluate it on held-out layouts.
+
+    python scripts/train_nav.py --level default --seconds 600 --seed 0 --out runs/nav/d0
+
+Writes the agent (``agent.safetensors``), the training history and the evaluation
+(``result.json``) under ``--out``. The lesson notebook does the same with a smaller budget;
+this script is for the research behind it (results/03_research.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import rlcourse  # noqa: F401  (MUJOCO_GL first)
+import torch
+
+from rlcourse.algos import ppo
+from rlcourse.envs.diff_drive_nav import DiffDriveNavVectorEnv
+from rlcourse.evaluation import evaluate_vector_env
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--level", default="default")
+    parser.add_argument("--seconds", type=float, default=600.0)
+    parser.add_argument("--steps", type=int, default=100_000_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2, help="physics threads")
+    parser.add_argument("--torch-threads", type=int, default=1,
+                        help="torch threads (1: torch's spinning threads would steal the physics' cores)")
+    parser.add_argument("--eval-episodes", type=int, default=500)
+    parser.add_argument("--init-from", help="an agent.safetensors to continue training (curriculum)")
+    parser.add_argument("--env", default="{}", help="JSON of DiffDriveNavEnv keyword arguments")
+    parser.add_argument("--config", default="{}", help="JSON of PPOConfig fields")
+    parser.add_argument("--out", required=True)
+    args = parser.parse_args()
+
+    torch.set_num_threads(args.torch_threads)
+    env_kwargs = dict(level=args.level, **json.loads(args.env))
+    overrides = json.loads(args.config)
+    if "hidden_sizes" in overrides:
+        overrides["hidden_sizes"] = tuple(overrides["hidden_sizes"])
+    config = dataclasses.replace(ppo.PPOConfig(), **overrides)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    envs = DiffDriveNavVectorEnv(config.num_envs, nthread=args.threads, **env_kwargs)
+    agent = ppo.load_agent(args.init_from) if args.init_from else None
+    start = time.perf_counter()
+    agent, history = ppo.train(envs, config, seed=args.seed, total_steps=args.steps, max_seconds=args.seconds,
+                               agent=agent)
+    train_seconds = time.perf_counter() - start
+    ppo.save_agent(agent, out / "agent.safetensors")
+
+    eval_envs = DiffDriveNavVectorEnv(50, nthread=args.threads, **env_kwargs)
+    result = evaluate_vector_env(eval_envs, agent.policy, episodes=args.eval_episodes, seed=100_000)
+    summary = dict(level=args.level, seed=args.seed, env_kwargs=env_kwargs, config=dataclasses.asdict(config),
+                   train_seconds=train_seconds, env_steps=history.env_steps[-1],
+                   steps_per_second=history.env_steps[-1] / train_seconds,
+                   eval_success_rate=result.success_rate, eval_collision_rate=result.collision_rate,
+                   eval_mean_return=result.mean_return, eval_mean_length=result.mean_length,
+                   train_success_last5=sum(history.success_rate[-5:]) / 5)
+    (out / "history.json").write_text(json.dumps(history.as_dict()))
+    (out / "result.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k != "config"}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
