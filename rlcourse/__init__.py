@@ -16,7 +16,7 @@ _os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
 import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)
 from rlcourse.budgets import budget, is_quick, seed_everything, training_seed  # noqa: E402
 from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
-from rlcourse.evaluation import ActionSpaceError, EvaluationResult, evaluate  # noqa: E402
+from rlcourse.evaluation import ActionSpaceError, EvaluationResult, evaluate, evaluate_vector_env  # noqa: E402
 from rlcourse.exercises import check, exercise  # noqa: E402
 from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
 from rlcourse.paths import runs_dir  # noqa: E402

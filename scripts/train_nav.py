@@ -2,7 +2,7 @@
 
     python scripts/train_nav.py --level default --seconds 600 --seed 0 --out runs/nav/d0
 
-Writes the agent (``agent.safetensors``), the training history and the evaluation
+Writes the agent (``agent.pt``), the training history and the evaluation
 (``result.json``) under ``--out``. The lesson notebook does the same with a smaller budget;
 this script is for the research behind it (results/03_research.md).
 """
@@ -33,7 +33,7 @@ def main() -> None:
     parser.add_argument("--torch-threads", type=int, default=1,
                         help="torch threads (1: torch's spinning threads would steal the physics' cores)")
     parser.add_argument("--eval-episodes", type=int, default=500)
-    parser.add_argument("--init-from", help="an agent.safetensors to continue training (curriculum)")
+    parser.add_argument("--init-from", help="an agent.pt to continue training (curriculum)")
     parser.add_argument("--env", default="{}", help="JSON of DiffDriveNavEnv keyword arguments")
     parser.add_argument("--config", default="{}", help="JSON of PPOConfig fields")
     parser.add_argument("--out", required=True)
@@ -54,7 +54,7 @@ def main() -> None:
     agent, history = ppo.train(envs, config, seed=args.seed, total_steps=args.steps, max_seconds=args.seconds,
                                agent=agent)
     train_seconds = time.perf_counter() - start
-    ppo.save_agent(agent, out / "agent.safetensors")
+    ppo.save_agent(agent, out / "agent.pt")
 
     eval_envs = DiffDriveNavVectorEnv(50, nthread=args.threads, **env_kwargs)
     result = evaluate_vector_env(eval_envs, agent.policy, episodes=args.eval_episodes, seed=100_000)

@@ -99,6 +99,19 @@ def test_driving_straight_at_the_goal_earns_progress_and_reaches_it():
     assert obs[SPEED] == pytest.approx(0.5, abs=0.05)
 
 
+@pytest.mark.parametrize("max_reverse_speed", [0.1, 0.5])
+def test_reverse_is_capped_at_max_reverse_speed(max_reverse_speed):
+    env = DiffDriveNavEnv(max_reverse_speed=max_reverse_speed)
+    env.reset(options={"layout": empty_arena(robot_pose=(1.0, 0.0, 0.0))})
+    speeds = {}
+    for command in (-1.0, 1.0):
+        for _ in range(15):
+            obs, *_ = env.step(np.array([command, 0.0]))
+        speeds[command] = obs[SPEED]
+    assert speeds[-1.0] == pytest.approx(-max_reverse_speed, rel=0.1)
+    assert speeds[1.0] == pytest.approx(0.5, rel=0.1)
+
+
 def test_turning_in_place_turns_counter_clockwise_without_driving_away():
     env = DiffDriveNavEnv()
     env.reset(options={"layout": empty_arena()})
@@ -251,3 +264,14 @@ def test_renders_top_down_frames():
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
     assert frame.std() > 5  # not a blank image
     env.close()
+
+
+def test_lidar_rays_end_at_the_measured_ranges():
+    env = DiffDriveNavEnv()
+    obs, _ = env.reset(seed=0, options={"layout": empty_arena(robot_pose=(0.0, 0.0, 0.5))})
+    origins, ends = env.lidar_rays()
+    assert origins.shape == ends.shape == (RAYS, 3)
+    np.testing.assert_allclose(np.linalg.norm(ends - origins, axis=1), obs[:RAYS] * env.lidar_range, atol=1e-9)
+    # ray 0 points straight ahead, along the heading of 0.5 rad
+    direction = (ends[0] - origins[0]) / np.linalg.norm(ends[0] - origins[0])
+    np.testing.assert_allclose(direction[:2], [np.cos(0.5), np.sin(0.5)], atol=1e-6)

@@ -302,6 +302,18 @@ def value_loss(new_values: torch.Tensor, old_values: torch.Tensor, returns: torc
 
 
 # ---- one update --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PPOFunctions:
+    """The pieces of PPO a lesson's learner writes; :func:`train` uses these (the references by default)."""
+
+    advantages: Callable = generalized_advantage_estimates
+    """(rewards, values, terminated, truncated, last_value, gamma, lam) -> advantages, as the reference"""
+    policy_loss: Callable = clipped_surrogate_loss
+    """(new_log_prob, old_log_prob, advantages, clip_coef) -> scalar tensor"""
+    value_loss: Callable = value_loss
+    """(new_values, old_values, returns, clip_coef or None) -> scalar tensor"""
+
+
 @dataclass
 class Batch:
     """The valid transitions of a rollout, flattened to (B_valid, ...), inputs already normalised."""
@@ -315,7 +327,7 @@ class Batch:
 
 
 def ppo_update(agent: Agent, optimizer: torch.optim.Optimizer, batch: Batch, config: PPOConfig,
-               generator: np.random.Generator) -> dict[str, float]:
+               generator: np.random.Generator, functions: PPOFunctions = PPOFunctions()) -> dict[str, float]:
     """``update_epochs`` passes of minibatch gradient steps on the PPO loss.
 
     loss = clipped surrogate - ent_coef * entropy + vf_coef * value loss
@@ -339,8 +351,8 @@ def ppo_update(agent: Agent, optimizer: torch.optim.Optimizer, batch: Batch, con
             advantages = batch.advantages[idx]
             if config.normalize_advantages and len(idx) > 1:
                 advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-            pg_loss = clipped_surrogate_loss(new_log_prob, batch.log_probs[idx], advantages, config.clip_coef)
-            v_loss = value_loss(agent.value(batch.inputs[idx]), batch.values[idx], batch.returns[idx],
+            pg_loss = functions.policy_loss(new_log_prob, batch.log_probs[idx], advantages, config.clip_coef)
+            v_loss = functions.value_loss(agent.value(batch.inputs[idx]), batch.values[idx], batch.returns[idx],
                                 config.clip_coef if config.clip_value_loss else None)
             loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
             optimizer.zero_grad()
@@ -410,7 +422,7 @@ def _ended_info(info: dict, key: str, ended: np.ndarray) -> np.ndarray | None:
 def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig | None = None, seed: int = 0,
           total_steps: int = 1_000_000, *, max_seconds: float | None = None, agent: Agent | None = None,
           callback: Callable[[History], None] | None = None, progress: bool = True,
-          description: str = "PPO") -> tuple[Agent, History]:
+          description: str = "PPO", functions: PPOFunctions = PPOFunctions()) -> tuple[Agent, History]:
     """Train a PPO agent for ``total_steps`` env steps (or ``max_seconds``, whichever comes first).
 
     Args:
@@ -423,6 +435,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
         agent: continue training this agent (e.g. on a harder level) instead of a new one.
         callback: called with the history after every update (a live plot, say).
         progress: show a progress bar with the latest return and success rate.
+        functions: the advantage estimator and the two losses (a learner's own, say).
 
     Returns:
         The agent (use ``agent.policy`` to act) and the :class:`History` of the updates.
@@ -522,7 +535,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
             # -- advantages, then the update on the valid transitions --
             with torch.no_grad():
                 last_value = agent.value(next_inputs).numpy()
-            advantages = generalized_advantage_estimates(rewards, values.numpy(), terminated, truncated, last_value,
+            advantages = functions.advantages(rewards, values.numpy(), terminated, truncated, last_value,
                                                          config.gamma, config.gae_lambda)
             returns = advantages + values.numpy()
             keep = torch.as_tensor(valid.reshape(-1))
@@ -530,7 +543,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                           log_probs.reshape(-1)[keep], values.reshape(-1)[keep],
                           torch.as_tensor(advantages.reshape(-1), dtype=torch.float32)[keep],
                           torch.as_tensor(returns.reshape(-1), dtype=torch.float32)[keep])
-            stats = ppo_update(agent, optimizer, batch, config, generator)
+            stats = ppo_update(agent, optimizer, batch, config, generator, functions)
             target_var = batch.returns.var().item()
             explained = float("nan") if target_var == 0 else 1 - (batch.returns - batch.values).var().item() / target_var
 

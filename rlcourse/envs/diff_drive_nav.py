@@ -323,10 +323,13 @@ class DiffDriveNavEnv(gym.Env):
 
     | Num | Action                                         | Min | Max | Unit after scaling                 |
     |-----|------------------------------------------------|-----|-----|------------------------------------|
-    | 0   | linear velocity v, times `max_linear_speed`    | -1  | 1   | m/s (forward is positive)          |
+    | 0   | linear velocity v: times `max_linear_speed` forward, `max_reverse_speed` backward | -1 | 1 | m/s (forward is positive) |
     | 1   | angular velocity w, times `max_angular_speed`  | -1  | 1   | rad/s (counter-clockwise positive) |
 
     Actions outside [-1, 1] are clipped; an action of the wrong shape raises a `ValueError`.
+    Reverse is slow by default (0.1 m/s against 0.5 m/s forward), as on a robot whose sensors
+    and bumper face forward: with full-speed reverse allowed, PPO may learn to drive backwards,
+    because nothing in the reward says which way is the front.
 
     ## Observation Space
     The observation is a `Box(low, high, (41,), float32)` with these bounds:
@@ -403,6 +406,7 @@ class DiffDriveNavEnv(gym.Env):
     | `goal_reward`            | **float**     | `5.0`       | reward on reaching the goal (ends the episode)                  |
     | `goal_radius`            | **float**     | `0.3`       | m; the goal is reached when the robot's centre is this close    |
     | `max_linear_speed`       | **float**     | `0.5`       | m/s for action[0] = 1                                           |
+    | `max_reverse_speed`      | **float**     | `0.1`       | m/s backward for action[0] = -1                                 |
     | `max_angular_speed`      | **float**     | `2.0`       | rad/s for action[1] = 1                                         |
     | `lidar_range`            | **float**     | `4.0`       | m; longer readings are reported as this                         |
     | `frame_skip`             | **int**       | `4`         | physics steps (0.025 s each) per env step                       |
@@ -417,6 +421,7 @@ class DiffDriveNavEnv(gym.Env):
     def __init__(self, level: str = "default", max_episode_steps: int | None = None, *,
                  progress_reward_weight: float = 5.0, step_reward: float = -0.01, collision_reward: float = -5.0,
                  goal_reward: float = 5.0, goal_radius: float = 0.3, max_linear_speed: float = 0.5,
+                 max_reverse_speed: float = 0.1,
                  max_angular_speed: float = 2.0, lidar_range: float = 4.0, frame_skip: int = 4,
                  render_mode: str | None = None, camera: str = "top", width: int = 480, height: int = 480,
                  show_lidar: bool = True):
@@ -432,6 +437,7 @@ class DiffDriveNavEnv(gym.Env):
                                    collision_reward=collision_reward, goal_reward=goal_reward)
         self.goal_radius = float(goal_radius)
         self.max_linear_speed = float(max_linear_speed)
+        self.max_reverse_speed = float(max_reverse_speed)
         self.max_angular_speed = float(max_angular_speed)
         self.lidar_range = float(lidar_range)
         self.frame_skip = int(frame_skip)
@@ -447,6 +453,7 @@ class DiffDriveNavEnv(gym.Env):
         self.num_rays = len(rangefinders)
         self._lidar_adr = model.sensor_adr[rangefinders]
         self._contact_adr = int(model.sensor_adr[model.sensor("bumper_contacts").id])
+        self._lidar_sites = model.sensor_objid[rangefinders]
         self._robot_qpos = model.jnt_qposadr[model.joint("root").id]
         self._robot_qvel = model.jnt_dofadr[model.joint("root").id]
         self._bumper = model.geom("bumper").id
@@ -483,6 +490,16 @@ class DiffDriveNavEnv(gym.Env):
         ranges[(ranges < 0) | (ranges > self.lidar_range)] = self.lidar_range  # -1: no hit
         return ranges
 
+    def lidar_rays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rays as the lidar casts them now: origins (num_rays, 3) and end points (num_rays, 3), in metres.
+
+        Each ray ends where it hit something, or at ``lidar_range`` when it hit nothing.
+        """
+        sites = self._lidar_sites
+        origins = self.data.site_xpos[sites].copy()
+        directions = self.data.site_xmat[sites].reshape(-1, 3, 3)[:, :, 2]  # a rangefinder looks along its site's z
+        return origins, origins + self.lidar_ranges()[:, None] * directions
+
     def _observations(self, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
                       goals: np.ndarray) -> np.ndarray:
         """(N, nq), (N, nv), (N, nsensordata) of N simulations, (N, 2) goals -> (N, obs size) observations."""
@@ -501,7 +518,8 @@ class DiffDriveNavEnv(gym.Env):
     def _wheel_commands(self, actions: np.ndarray) -> np.ndarray:
         """(..., 2) actions (v, w) in [-1, 1] (clipped) -> (..., 2) wheel speed commands (left, right) in rad/s."""
         v, w = np.moveaxis(np.clip(actions, -1.0, 1.0), -1, 0)
-        left, right = wheel_speeds(v * self.max_linear_speed, w * self.max_angular_speed, self.wheel_separation,
+        v = v * np.where(v >= 0, self.max_linear_speed, self.max_reverse_speed)
+        left, right = wheel_speeds(v, w * self.max_angular_speed, self.wheel_separation,
                                    self.wheel_radius)
         return np.stack([left, right], axis=-1)
 
