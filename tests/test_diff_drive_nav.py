@@ -86,7 +86,8 @@ def test_driving_straight_at_the_goal_earns_progress_and_reaches_it():
     for step in range(100):
         obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
         progress.append(info["reward_progress"])
-        assert reward == pytest.approx(sum(info[f"reward_{k}"] for k in ("progress", "step", "collision", "goal")))
+        assert reward == pytest.approx(sum(info[f"reward_{k}"] for k in ("progress", "step", "collision", "goal",
+                                                                         "proximity")))
         if terminated or truncated:
             break
     assert terminated and not truncated
@@ -156,12 +157,19 @@ def test_truncation_after_max_episode_steps():
 
 
 def test_reward_terms_and_weights():
-    weights = dict(progress_reward_weight=2.0, step_reward=-0.1, collision_reward=-3.0, goal_reward=4.0)
-    assert navigation_reward(2.0, 1.5, False, False, **weights) == {"progress": 1.0, "step": -0.1,
-                                                                   "collision": 0.0, "goal": 0.0}
+    weights = dict(progress_reward_weight=2.0, step_reward=-0.1, collision_reward=-3.0, goal_reward=4.0,
+                   proximity_reward=-0.5, safety_margin=0.2)
+    assert navigation_reward(2.0, 1.5, False, False, 0.2, **weights) == {
+        "progress": 1.0, "step": -0.1, "collision": 0.0, "goal": 0.0, "proximity": 0.0}
     assert navigation_reward(1.0, 1.2, True, False, **weights)["collision"] == -3.0
     assert navigation_reward(0.4, 0.2, False, True, **weights)["goal"] == 4.0
     assert navigation_reward(0.4, 0.2, True, True, **weights)["goal"] == 0.0  # a crash is no success
+    assert navigation_reward(2.0, 1.5, False, False, 0.05, **weights)["proximity"] == pytest.approx(-0.375)
+    assert navigation_reward(2.0, 1.5, False, False, -0.01, **weights)["proximity"] == pytest.approx(-0.5)
+    batch = navigation_reward(np.array([2.0, 1.0]), np.array([1.5, 1.2]), np.array([False, True]),
+                              np.array([False, False]), np.array([1.0, 0.0]), **weights)
+    np.testing.assert_allclose(batch["collision"], [0.0, -3.0])
+    np.testing.assert_allclose(batch["proximity"], [0.0, -0.5])
     env = DiffDriveNavEnv(progress_reward_weight=0.0, step_reward=0.0)
     env.reset(options={"layout": empty_arena(robot_pose=(-1.0, 0.0, 0.0), goal=(1.0, 0.0))})
     _, reward, *_ = env.step(np.array([1.0, 0.0]))

@@ -10,6 +10,7 @@ import torch
 from rlcourse.algos.ppo import (
     Agent,
     PPOConfig,
+    PPOFunctions,
     RunningMeanStd,
     clipped_surrogate_loss,
     generalized_advantage_estimates,
@@ -183,3 +184,20 @@ def test_episode_bookkeeping_skips_autoreset_steps(mode, truncate):
 def test_train_stops_at_max_seconds():
     _, history = train(Bandit, SMALL, seed=0, total_steps=10**9, max_seconds=0.5, progress=False)
     assert 1 <= len(history.env_steps) and history.wall_time_s[-1] < 5.0
+
+
+def test_train_uses_the_functions_it_is_given():
+    calls = {"advantages": 0, "policy_loss": 0, "value_loss": 0}
+
+    def counted(name, function):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return function(*args, **kwargs)
+        return wrapper
+
+    functions = PPOFunctions(advantages=counted("advantages", generalized_advantage_estimates),
+                             policy_loss=counted("policy_loss", clipped_surrogate_loss),
+                             value_loss=counted("value_loss", value_loss))
+    train(Bandit, SMALL, seed=0, total_steps=4 * 32 * 2, progress=False, functions=functions)
+    assert calls["advantages"] == 2  # one per update
+    assert calls["policy_loss"] == calls["value_loss"] == 2 * SMALL.update_epochs * SMALL.num_minibatches

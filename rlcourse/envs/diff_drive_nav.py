@@ -240,9 +240,10 @@ def wheel_speeds(linear_velocity: float, angular_velocity: float, wheel_separati
     return (linear_velocity - angular_velocity * half) / wheel_radius, (linear_velocity + angular_velocity * half) / wheel_radius
 
 
-def navigation_reward(previous_goal_distance, goal_distance, collision, reached_goal, *,
+def navigation_reward(previous_goal_distance, goal_distance, collision, reached_goal, obstacle_clearance=np.inf, *,
                       progress_reward_weight: float, step_reward: float, collision_reward: float,
-                      goal_reward: float) -> dict[str, float | np.ndarray]:
+                      goal_reward: float, proximity_reward: float = 0.0,
+                      safety_margin: float = 0.15) -> dict[str, float | np.ndarray]:
     """The reward terms of one step; the reward is their sum.
 
     Works on one env's floats and bools, or on (N,) arrays of N envs (then each term is (N,)).
@@ -251,17 +252,21 @@ def navigation_reward(previous_goal_distance, goal_distance, collision, reached_
         previous_goal_distance, goal_distance: robot-goal distance before and after the step (m).
         collision: the bumper touched an obstacle or a wall (the episode ends).
         reached_goal: the robot is within the goal radius without a collision (the episode ends).
+        obstacle_clearance: the gap between the bumper and the nearest lidar hit after the step (m).
 
     Returns:
         ``{"progress": w_p (d_before - d_after), "step": step_reward,
-        "collision": collision_reward or 0, "goal": goal_reward or 0}``.
+        "collision": collision_reward or 0, "goal": goal_reward or 0,
+        "proximity": proximity_reward * max(0, 1 - clearance / safety_margin)}``.
     """
     collision, reached_goal = np.asarray(collision, dtype=bool), np.asarray(reached_goal, dtype=bool)
+    closeness = np.clip(1.0 - np.asarray(obstacle_clearance, dtype=np.float64) / safety_margin, 0.0, 1.0)
     terms = {
         "progress": progress_reward_weight * (np.asarray(previous_goal_distance) - np.asarray(goal_distance)),
         "step": np.full(collision.shape, step_reward),
         "collision": np.where(collision, collision_reward, 0.0),
         "goal": np.where(reached_goal & ~collision, goal_reward, 0.0),
+        "proximity": proximity_reward * closeness,
     }
     return {name: float(value) if np.ndim(value) == 0 else value for name, value in terms.items()}
 
@@ -349,7 +354,7 @@ class DiffDriveNavEnv(gym.Env):
     The bearing is given as cos and sin so that it has no jump at +-180 degrees.
 
     ## Rewards
-    The reward of a step is the sum of four terms (see `navigation_reward`):
+    The reward of a step is the sum of five terms (see `navigation_reward`):
 
     - *progress*: `progress_reward_weight` x (goal distance before the step - after it): the
       metres gained toward the goal; negative when the robot moves away.
@@ -358,9 +363,13 @@ class DiffDriveNavEnv(gym.Env):
       the episode ends).
     - *goal*: `goal_reward` when the robot's centre is within `goal_radius` of the goal
       without a collision (the episode ends).
+    - *proximity*: `proximity_reward` x max(0, 1 - clearance / `safety_margin`), where the
+      clearance is the gap between the bumper and the nearest lidar hit: a warning that
+      grows from 0 at `safety_margin` metres to `proximity_reward` at contact.
 
     `info` holds each term (`reward_progress`, `reward_step`, `reward_collision`,
-    `reward_goal`), `goal_distance` (m), `collision` and `is_success` (the goal was reached).
+    `reward_goal`, `reward_proximity`), `goal_distance` (m), `collision` and `is_success`
+    (the goal was reached).
 
     ## Starting State
     Each reset draws a layout with `self.np_random` (see `sample_layout` and `LEVELS`):
@@ -404,6 +413,8 @@ class DiffDriveNavEnv(gym.Env):
     | `step_reward`            | **float**     | `-0.01`     | reward every step                                               |
     | `collision_reward`       | **float**     | `-5.0`      | reward on a collision (ends the episode)                        |
     | `goal_reward`            | **float**     | `5.0`       | reward on reaching the goal (ends the episode)                  |
+    | `proximity_reward`       | **float**     | `-0.2`      | reward per step at contact distance (0 beyond `safety_margin`)  |
+    | `safety_margin`          | **float**     | `0.15`      | m between bumper and obstacle where the proximity term starts   |
     | `goal_radius`            | **float**     | `0.3`       | m; the goal is reached when the robot's centre is this close    |
     | `max_linear_speed`       | **float**     | `0.5`       | m/s for action[0] = 1                                           |
     | `max_reverse_speed`      | **float**     | `0.1`       | m/s backward for action[0] = -1                                 |
@@ -420,7 +431,8 @@ class DiffDriveNavEnv(gym.Env):
 
     def __init__(self, level: str = "default", max_episode_steps: int | None = None, *,
                  progress_reward_weight: float = 5.0, step_reward: float = -0.01, collision_reward: float = -5.0,
-                 goal_reward: float = 5.0, goal_radius: float = 0.3, max_linear_speed: float = 0.5,
+                 goal_reward: float = 5.0, proximity_reward: float = -0.2, safety_margin: float = 0.15,
+                 goal_radius: float = 0.3, max_linear_speed: float = 0.5,
                  max_reverse_speed: float = 0.1,
                  max_angular_speed: float = 2.0, lidar_range: float = 4.0, frame_skip: int = 4,
                  render_mode: str | None = None, camera: str = "top", width: int = 480, height: int = 480,
@@ -434,7 +446,8 @@ class DiffDriveNavEnv(gym.Env):
         self.level = LEVELS[level]
         self.max_episode_steps = int(max_episode_steps or self.level.max_episode_steps)
         self.reward_weights = dict(progress_reward_weight=progress_reward_weight, step_reward=step_reward,
-                                   collision_reward=collision_reward, goal_reward=goal_reward)
+                                   collision_reward=collision_reward, goal_reward=goal_reward,
+                                   proximity_reward=proximity_reward, safety_margin=safety_margin)
         self.goal_radius = float(goal_radius)
         self.max_linear_speed = float(max_linear_speed)
         self.max_reverse_speed = float(max_reverse_speed)
@@ -581,7 +594,8 @@ class DiffDriveNavEnv(gym.Env):
         self._goal_distance = distance
         collision = bool(self._collided(self.data.sensordata))
         success = distance <= self.goal_radius and not collision
-        terms = navigation_reward(previous, distance, collision, success, **self.reward_weights)
+        clearance = float(obs[:self.num_rays].min()) * self.lidar_range - ROBOT_RADIUS
+        terms = navigation_reward(previous, distance, collision, success, clearance, **self.reward_weights)
         terminated = collision or success
         truncated = not terminated and self._steps >= self.max_episode_steps
         info = {f"reward_{name}": value for name, value in terms.items()}
@@ -713,7 +727,8 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
         previous, distance = self._goal_distance, obs[:, self.env.num_rays].astype(np.float64)
         collision = self._collided()
         success = (distance <= self.env.goal_radius) & ~collision
-        terms = navigation_reward(previous, distance, collision, success, **self.env.reward_weights)
+        clearance = obs[:, :self.env.num_rays].min(axis=1).astype(np.float64) * self.env.lidar_range - ROBOT_RADIUS
+        terms = navigation_reward(previous, distance, collision, success, clearance, **self.env.reward_weights)
         reward = sum(terms.values())
         terminated = collision | success
         truncated = ~terminated & (self._steps >= self.env.max_episode_steps)
