@@ -469,7 +469,6 @@ class DiffDriveNavEnv(gym.Env):
         self._lidar_sites = model.sensor_objid[rangefinders]
         self._robot_qpos = model.jnt_qposadr[model.joint("root").id]
         self._robot_qvel = model.jnt_dofadr[model.joint("root").id]
-        self._bumper = model.geom("bumper").id
         self._goal_mocap = model.body("goal").mocapid[0]
         self._obstacle_mocap = {model.body(b).name: model.body(b).mocapid[0] for b in range(model.nbody)
                                 if model.body_mocapid[b] >= 0 and model.body(b).name != "goal"}
@@ -527,6 +526,21 @@ class DiffDriveNavEnv(gym.Env):
     def _collided(self, sensordata: np.ndarray) -> np.ndarray:
         # The bitmasks let the bumper touch only obstacles and walls: any bumper contact is a collision.
         return sensordata[..., self._contact_adr] > 0
+
+    def _outcomes(self, obs: np.ndarray, previous_goal_distance: np.ndarray, sensordata: np.ndarray,
+                  steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Reward, terminated, truncated and info of N envs after a step, each (N,), from their new observations (N, D)."""
+        distance = obs[:, self.num_rays].astype(np.float64)
+        collision = self._collided(sensordata)
+        success = (distance <= self.goal_radius) & ~collision
+        clearance = obs[:, :self.num_rays].min(axis=1).astype(np.float64) * self.lidar_range - ROBOT_RADIUS
+        terms = navigation_reward(previous_goal_distance, distance, collision, success, clearance,
+                                  **self.reward_weights)
+        terminated = collision | success
+        truncated = ~terminated & (steps >= self.max_episode_steps)
+        info = {f"reward_{name}": value for name, value in terms.items()}
+        info.update(goal_distance=distance, collision=collision, is_success=success)
+        return sum(terms.values()), terminated, truncated, info
 
     def _wheel_commands(self, actions: np.ndarray) -> np.ndarray:
         """(..., 2) actions (v, w) in [-1, 1] (clipped) -> (..., 2) wheel speed commands (left, right) in rad/s."""
@@ -590,17 +604,11 @@ class DiffDriveNavEnv(gym.Env):
         self._steps += 1
 
         obs = self._observation()
-        previous, distance = self._goal_distance, float(obs[self.num_rays])
-        self._goal_distance = distance
-        collision = bool(self._collided(self.data.sensordata))
-        success = distance <= self.goal_radius and not collision
-        clearance = float(obs[:self.num_rays].min()) * self.lidar_range - ROBOT_RADIUS
-        terms = navigation_reward(previous, distance, collision, success, clearance, **self.reward_weights)
-        terminated = collision or success
-        truncated = not terminated and self._steps >= self.max_episode_steps
-        info = {f"reward_{name}": value for name, value in terms.items()}
-        info.update(goal_distance=distance, collision=collision, is_success=success)
-        return obs, float(sum(terms.values())), terminated, truncated, info
+        reward, terminated, truncated, info = self._outcomes(obs[None], np.array([self._goal_distance]),
+                                                             self.data.sensordata[None], np.array([self._steps]))
+        self._goal_distance = float(info["goal_distance"][0])
+        info = {name: value[0].item() for name, value in info.items()}
+        return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
         if self.render_mode is None:
@@ -724,17 +732,9 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
         self._steps += 1
 
         obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals)
-        previous, distance = self._goal_distance, obs[:, self.env.num_rays].astype(np.float64)
-        collision = self._collided()
-        success = (distance <= self.env.goal_radius) & ~collision
-        clearance = obs[:, :self.env.num_rays].min(axis=1).astype(np.float64) * self.env.lidar_range - ROBOT_RADIUS
-        terms = navigation_reward(previous, distance, collision, success, clearance, **self.env.reward_weights)
-        reward = sum(terms.values())
-        terminated = collision | success
-        truncated = ~terminated & (self._steps >= self.env.max_episode_steps)
-        info = {f"reward_{name}": value for name, value in terms.items()}
-        info.update(goal_distance=distance, collision=collision, is_success=success)
-        self._goal_distance = distance
+        reward, terminated, truncated, info = self.env._outcomes(obs, self._goal_distance, self._sensordata,
+                                                                 self._steps)
+        self._goal_distance = info["goal_distance"].copy()
 
         ended = np.flatnonzero(terminated | truncated)
         if len(ended):
@@ -753,9 +753,6 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
             obs[ended] = fresh
             self._goal_distance[ended] = fresh[:, self.env.num_rays]
         return obs, reward, terminated, truncated, info
-
-    def _collided(self) -> np.ndarray:
-        return self.env._collided(self._sensordata)
 
     def close(self, **kwargs):
         self.env.close()
