@@ -21,6 +21,7 @@ instead and says so once, so the whole lesson runs before any exercise is done.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -133,6 +134,14 @@ def _to_numpy(value):
 def _difference(expected, got, rtol: float, atol: float) -> str | None:
     """None when ``got`` matches ``expected``; otherwise a short reason."""
     expected, got = _to_numpy(expected), _to_numpy(got)
+    if dataclasses.is_dataclass(expected) and not isinstance(expected, type):
+        if type(got) is not type(expected):
+            return f"expected a {type(expected).__name__}, got {type(got).__name__}"
+        for field in dataclasses.fields(expected):
+            reason = _difference(getattr(expected, field.name), getattr(got, field.name), rtol, atol)
+            if reason:
+                return f"field {field.name!r}: {reason}"
+        return None
     if isinstance(expected, Mapping):
         if not isinstance(got, Mapping) or set(got) != set(expected):
             return f"expected a dict with keys {sorted(expected)}, got {type(got).__name__}"

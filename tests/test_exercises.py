@@ -81,6 +81,24 @@ def test_tensors_tuples_and_dicts_are_compared():
     assert off.status == "failed" and "key 'loss'" in off.message
 
 
+def test_dataclasses_are_compared_field_by_field():
+    from dataclasses import dataclass
+
+    @dataclass
+    class Pair:
+        first: np.ndarray
+        second: float
+
+    def ref(x):
+        return Pair(np.arange(3.0), 2.0)
+
+    assert check_against_reference(ref, ref, [(0,)]).passed
+    off = check_against_reference(lambda x: Pair(np.arange(3.0), 2.5), ref, [(0,)])
+    assert off.status == "failed" and "field 'second'" in off.message
+    wrong_type = check_against_reference(lambda x: (np.arange(3.0), 2.0), ref, [(0,)])
+    assert wrong_type.status == "failed" and "expected a Pair" in wrong_type.message
+
+
 def test_check_refuses_a_plain_function():
     with pytest.raises(TypeError, match="is not an exercise"):
         rlcourse.check(discounted_return, CASES)

@@ -15,3 +15,4 @@ def _register(env_id: str, entry_point: str, **kwargs) -> None:
 _register("rlcourse/PixelPong-v0", "rlcourse.envs.pixel_pong:PixelPongEnv")
 _register("rlcourse/DiffDriveNav-v0", "rlcourse.envs.diff_drive_nav:DiffDriveNavEnv")
 _register("rlcourse/QuadrotorHover-v0", "rlcourse.envs.quadrotor_hover:QuadrotorHoverEnv")
+_register("rlcourse/ArmReach-v0", "rlcourse.envs.arm_reach:ArmReachEnv")

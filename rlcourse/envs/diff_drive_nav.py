@@ -18,6 +18,8 @@ import mujoco.batch
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.envs.validation import checked_action
+
 MODEL_PATH = Path(__file__).parent / "assets" / "diff_drive_nav.xml"
 
 ROBOT_RADIUS = 0.17  # m, the bumper's radius: the robot is 0.34 m wide
@@ -587,11 +589,7 @@ class DiffDriveNavEnv(gym.Env):
     def step(self, action):
         if self.layout is None:
             raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} (v, w), got shape {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action}")
+        action = checked_action(action, self.action_space, "(v, w)")
         self.data.ctrl[:] = self._wheel_commands(action)
 
         # Rangefinders cost as much as the rest of a physics step: skip them in the substeps,
@@ -716,12 +714,7 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         if not self.layouts:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape} (one (v, w) per env), "
-                             f"got shape {actions.shape}")
-        if not np.all(np.isfinite(actions)):
-            raise ValueError("actions must be finite")
+        actions = checked_action(actions, self.action_space, "one (v, w) per env")
         self._ctrl[:] = self.env._wheel_commands(actions)
         # As in DiffDriveNavEnv.step: no rangefinders in the substeps, then once at the new state.
         sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)

@@ -1,0 +1,58 @@
+"""Research runs for lesson 04: PPO on the batched arm, then 1000 held-out targets.
+
+    python scripts/train_reach.py NAME --task position --seconds 60 --envs 256 [--config JSON] [--seed 0]
+
+Writes runs/reach_research/NAME.json (history, evaluation) and NAME.pt (the agent).
+"""
+
+import argparse
+import json
+import time
+
+import numpy as np
+import torch
+
+import rlcourse
+from rlcourse.algos import ppo
+from rlcourse.envs.arm_reach import ArmReachVectorEnv, RewardWeights, evaluate_reach
+
+parser = argparse.ArgumentParser()
+parser.add_argument("name")
+parser.add_argument("--task", default="position")
+parser.add_argument("--seconds", type=float, default=60)
+parser.add_argument("--envs", type=int, default=256)
+parser.add_argument("--nthread", type=int, default=1)
+parser.add_argument("--seed", type=int, default=0)
+parser.add_argument("--config", default="{}")
+parser.add_argument("--torch-threads", type=int, default=1)
+parser.add_argument("--reward", default="{}", help="RewardWeights fields as JSON")
+args = parser.parse_args()
+
+torch.set_num_threads(args.torch_threads)
+out = rlcourse.runs_dir("reach_research")
+defaults = dict(num_steps=32, update_epochs=5, num_minibatches=4, learning_rate=1e-3, hidden_sizes=(128, 128))
+config = ppo.PPOConfig(**{**defaults, **json.loads(args.config)})
+weights = RewardWeights(**json.loads(args.reward))
+envs = ArmReachVectorEnv(args.envs, nthread=args.nthread, task=args.task, reward_weights=weights)
+evaluations = []
+
+
+def callback(history):
+    pass
+
+
+start = time.perf_counter()
+agent, history = ppo.train(envs, config, seed=args.seed, total_steps=10**9, max_seconds=args.seconds,
+                           progress=False, callback=callback)
+train_s = time.perf_counter() - start
+ppo.save_agent(agent, out / f"{args.name}.pt")
+result = evaluate_reach(lambda o: agent.policy(o, deterministic=True), task=args.task, nthread=args.nthread)
+h = history.as_dict()
+summary = dict(reward=args.reward, name=args.name, task=args.task, seconds=train_s, env_steps=h["env_steps"][-1],
+               steps_per_s=h["env_steps"][-1] / train_s, success=result.success_rate,
+               median_mm=1000 * result.median_distance, mean_mm=1000 * result.mean_distance,
+               median_angle=result.median_angle, config=str(config), envs=args.envs, seed=args.seed,
+               curve=list(zip(h["wall_time_s"][::5], h["success_rate"][::5])))
+(out / f"{args.name}.json").write_text(json.dumps(summary, indent=1, default=float))
+print(json.dumps({k: v for k, v in summary.items() if k != "curve"}, default=float))
+print(result)
