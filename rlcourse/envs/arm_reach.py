@@ -23,6 +23,7 @@ import mujoco.batch
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.envs.batched import BatchedVectorEnv
 from rlcourse.envs.validation import checked_action
 
 MODEL_PATH = Path(__file__).parent / "assets" / "arm_reach.xml"
@@ -436,7 +437,7 @@ class ArmReachEnv(gym.Env):
 
 
 # ---- the batched env ----------------------------------------------------------------------------
-class ArmReachVectorEnv(gym.vector.VectorEnv):
+class ArmReachVectorEnv(BatchedVectorEnv):
     """``num_envs`` ArmReach envs stepped together by ``mujoco.batch.Batch`` on ``nthread`` threads.
 
     Each sub-env is exactly an :class:`ArmReachEnv` made with the same keyword arguments.
@@ -450,57 +451,44 @@ class ArmReachVectorEnv(gym.vector.VectorEnv):
     and ``info["final_info"]`` hold the last observation and info of the one that ended.
     All episodes last 200 steps, so the sub-envs end theirs together.
 
+    ``copy.deepcopy`` gives a second batch in the same state (the same arms, targets, step
+    counts and random generators), which continues exactly as this one would.
+
     Args:
         num_envs: how many envs (256 by default).
         nthread: threads for the physics (0: one per CPU core).
         **env_kwargs: :class:`ArmReachEnv`'s keyword arguments (``task``, ``initial_noise``,
-            ``reward_weights``), not rendering ones; render with a single env.
+            ``reward_weights``, ``functions``), not rendering ones; render with a single env.
     """
 
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
+    _BOUND = ("_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat", "_site_xpos", "_site_xmat")
 
     def __init__(self, num_envs: int = 256, nthread: int = 0, **env_kwargs):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if env_kwargs.get("render_mode") is not None:
-            raise ValueError("ArmReachVectorEnv does not render: make a single ArmReachEnv with "
-                             "render_mode='rgb_array' for videos")
-        from gymnasium.vector.utils import batch_space
-
-        self.env = ArmReachEnv(**env_kwargs)  # the template: model, spaces, task, reward weights
-        self.num_envs = int(num_envs)
+        super().__init__(ArmReachEnv, num_envs, nthread, env_kwargs)
         self.task = self.env.task
-        self.single_observation_space = self.env.observation_space
-        self.single_action_space = self.env.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._bind(mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=True))
-        self._rngs: list[np.random.Generator] = []
+        self._bind_fields()
         self._target_pos = np.zeros((self.num_envs, 3))
         self._target_xmat = np.tile(DOWN.reshape(9), (self.num_envs, 1))
         self._previous_action = np.zeros((self.num_envs, 7))
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
 
     def __deepcopy__(self, memo) -> "ArmReachVectorEnv":
-        """A second batch in the same state: the same arms, targets, step counts and random generators."""
         twin = ArmReachVectorEnv.__new__(ArmReachVectorEnv)
         memo[id(self)] = twin
         for name, value in self.__dict__.items():
-            if name not in ("batch", "_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat", "_site_xpos",
-                            "_site_xmat"):
+            if name != "batch" and name not in self._BOUND:
                 twin.__dict__[name] = copy.deepcopy(value, memo)
-        twin._bind(mujoco.batch.Batch(twin.env.model, self.num_envs, nthread=self.batch.nthread, persistent=True))
-        for name in ("_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat"):
+        twin.batch = mujoco.batch.Batch(twin.env.model, self.num_envs, nthread=self.batch.nthread, persistent=True)
+        twin._bind_fields()
+        for name in self._BOUND[:5]:  # the state and the inputs; the rest follows from them
             getattr(twin, name)[:] = getattr(self, name)
         twin.batch.forward()
         return twin
 
-    def _bind(self, batch: mujoco.batch.Batch) -> None:
-        """Use ``batch`` for the physics, with live views of the fields the env reads and writes."""
-        self.batch = batch
-        self._qpos, self._qvel, self._ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
-        self._mocap_pos, self._mocap_quat = batch.bind("mocap_pos"), batch.bind("mocap_quat")
-        self._site_xpos, self._site_xmat = batch.bind("site_xpos"), batch.bind("site_xmat")
+    def _bind_fields(self) -> None:
+        """Live views of the batch's fields that the env reads and writes."""
+        for name in self._BOUND:
+            setattr(self, name, self.batch.bind(name[1:]))
 
     @property
     def gripper_positions(self) -> np.ndarray:
@@ -532,18 +520,8 @@ class ArmReachVectorEnv(gym.vector.VectorEnv):
                                       self._previous_action[ids])
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
-        if options:
-            raise ValueError(f"ArmReachVectorEnv.reset takes no options, got {sorted(options)}")
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            if len(seed) != self.num_envs:
-                raise ValueError(f"give one seed per env ({self.num_envs}), got {len(seed)}")
-            seeds = list(seed)
-        if seed is not None or not self._rngs:
-            self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+        self._check_reset_options(options)
+        self._seed_generators(seed)
         self._reset_envs(np.arange(self.num_envs))
         distance = np.linalg.norm(self._target_pos - self._site_xpos[:, self.env.site], axis=1)
         return self._observations(), {"distance": distance}
@@ -568,22 +546,12 @@ class ArmReachVectorEnv(gym.vector.VectorEnv):
         obs = self._observations()
         terminated = np.zeros(self.num_envs, dtype=bool)
 
-        ended = np.flatnonzero(truncated)
-        if len(ended):
-            final_obs = np.empty(self.num_envs, dtype=object)
-            for i in ended:
-                final_obs[i] = obs[i].copy()
-            info["final_obs"], info["_final_obs"] = final_obs, truncated.copy()
-            final_info = {key: np.where(truncated, value, np.zeros_like(value)) for key, value in info.items()
-                          if not key.startswith(("final", "_final"))}
-            final_info.update({f"_{key}": truncated.copy() for key in list(final_info)})
-            info["final_info"], info["_final_info"] = final_info, truncated.copy()
+        if truncated.any():
+            ended = np.flatnonzero(truncated)
+            self._add_final(obs, info, truncated)
             self._reset_envs(ended)
             obs[ended] = self._observations(ended)
         return obs, reward, terminated, truncated, info
-
-    def close(self, **kwargs):
-        self.env.close()
 
 
 # ---- measuring a policy ---------------------------------------------------------------------------

@@ -14,10 +14,10 @@ from typing import Any
 
 import gymnasium as gym
 import mujoco
-import mujoco.batch
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.envs.batched import BatchedVectorEnv
 from rlcourse.envs.validation import checked_action
 
 MODEL_PATH = Path(__file__).parent / "assets" / "diff_drive_nav.xml"
@@ -630,7 +630,7 @@ class DiffDriveNavEnv(gym.Env):
             self._renderer = None
 
 
-class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
+class DiffDriveNavVectorEnv(BatchedVectorEnv):
     """``num_envs`` DiffDriveNav envs stepped together by ``mujoco.batch.Batch`` on ``nthread`` threads.
 
     Each sub-env is exactly a :class:`DiffDriveNavEnv` made with the same keyword arguments:
@@ -652,29 +652,13 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
             weights, ...), except rendering ones; render with a single env.
     """
 
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
-
     def __init__(self, num_envs: int = 16, nthread: int = 0, **env_kwargs):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if env_kwargs.get("render_mode") is not None:
-            raise ValueError("DiffDriveNavVectorEnv does not render: make a single DiffDriveNavEnv with "
-                             "render_mode='rgb_array' for videos")
-        from gymnasium.vector.utils import batch_space
-
-        self.env = DiffDriveNavEnv(**env_kwargs)  # the template: model, spaces, layouts, reward weights
-        self.num_envs = int(num_envs)
-        self.single_observation_space = self.env.observation_space
-        self.single_action_space = self.env.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.batch = mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=True)
+        super().__init__(DiffDriveNavEnv, num_envs, nthread, env_kwargs)
         self._disable = self.batch.expand("opt.disableflags")
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
         self._mocap_pos, self._mocap_quat = self.batch.bind("mocap_pos"), self.batch.bind("mocap_quat")
         self._sensordata = self.batch.bind("sensordata")
-        self._rngs: list[np.random.Generator] = []
         self.layouts: list[Layout] = []
         self._goals = np.zeros((self.num_envs, 2))
         self._goal_distance = np.zeros(self.num_envs)
@@ -693,18 +677,8 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
         self._steps[ids] = 0
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
-        if options:
-            raise ValueError(f"DiffDriveNavVectorEnv.reset takes no options, got {sorted(options)}")
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
-            if len(seed) != self.num_envs:
-                raise ValueError(f"give one seed per env ({self.num_envs}), got {len(seed)}")
-            seeds = list(seed)
-        if seed is not None or not self._rngs:
-            self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+        self._check_reset_options(options)
+        self._seed_generators(seed)
         self.layouts = [None] * self.num_envs
         self._reset_envs(np.arange(self.num_envs))
         obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals)
@@ -729,23 +703,13 @@ class DiffDriveNavVectorEnv(gym.vector.VectorEnv):
                                                                  self._steps)
         self._goal_distance = info["goal_distance"].copy()
 
-        ended = np.flatnonzero(terminated | truncated)
-        if len(ended):
-            mask = terminated | truncated
-            final_obs = np.empty(self.num_envs, dtype=object)
-            for i in ended:
-                final_obs[i] = obs[i].copy()
-            info["final_obs"], info["_final_obs"] = final_obs, mask
-            final_info = {key: np.where(mask, value, np.zeros_like(value)) for key, value in info.items()
-                          if not key.startswith(("final", "_final"))}
-            final_info.update({f"_{key}": mask for key in list(final_info)})
-            info["final_info"], info["_final_info"] = final_info, mask
+        mask = terminated | truncated
+        if mask.any():
+            ended = np.flatnonzero(mask)
+            self._add_final(obs, info, mask)
             self._reset_envs(ended)
             fresh = self.env._observations(self._qpos[ended], self._qvel[ended], self._sensordata[ended],
                                            self._goals[ended])
             obs[ended] = fresh
             self._goal_distance[ended] = fresh[:, self.env.num_rays]
         return obs, reward, terminated, truncated, info
-
-    def close(self, **kwargs):
-        self.env.close()

@@ -1,0 +1,86 @@
+"""What the course's batched vector envs share: N copies of a MuJoCo env in one ``mujoco.batch.Batch``.
+
+:class:`BatchedVectorEnv` holds a single env as the template (model, spaces, reward settings),
+the batch, one random generator per sub-env seeded as the single env would be, and the
+bookkeeping of same-step autoreset. Each subclass adds its own reset and step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import mujoco.batch
+import numpy as np
+from gymnasium.vector.utils import batch_space
+
+
+class BatchedVectorEnv(gym.vector.VectorEnv):
+    """The common part of a vector env whose sub-envs are copies of ``env_class(**env_kwargs)``.
+
+    Args:
+        env_class: the single env's class; one instance, ``self.env``, is the template.
+        num_envs: how many sub-envs.
+        nthread: MuJoCo threads for the physics (0: one per CPU core).
+        env_kwargs: the single env's keyword arguments, except rendering ones.
+        persistent: keep one MjData per sub-env in the batch (see ``mujoco.batch.Batch``).
+    """
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, env_class: type, num_envs: int, nthread: int, env_kwargs: dict[str, Any],
+                 persistent: bool = True):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError(f"{type(self).__name__} does not render: make a single {env_class.__name__} with "
+                             "render_mode='rgb_array' for videos")
+        self.env = env_class(**env_kwargs)
+        self.num_envs = int(num_envs)
+        self.single_observation_space = self.env.observation_space
+        self.single_action_space = self.env.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.batch = mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=persistent)
+        self._rngs: list[np.random.Generator] = []
+
+    def _seed_generators(self, seed: int | list[int] | None) -> None:
+        """One generator per sub-env: seed + i for sub-env i (as ``env.reset(seed=seed + i)``), or one seed each.
+
+        With ``seed=None`` the generators are kept (made fresh the first time).
+        """
+        if seed is None:
+            if not self._rngs:
+                self._rngs = [gym.utils.seeding.np_random(None)[0] for _ in range(self.num_envs)]
+            return
+        if isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            if len(seed) != self.num_envs:
+                raise ValueError(f"give one seed per env ({self.num_envs}), got {len(seed)}")
+            seeds = list(seed)
+        self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+
+    def _check_reset_options(self, options: dict[str, Any] | None) -> None:
+        if options:
+            raise ValueError(f"{type(self).__name__}.reset takes no options, got {sorted(options)}")
+
+    def _add_final(self, obs: np.ndarray, info: dict[str, np.ndarray], ended: np.ndarray) -> None:
+        """Put the ended episodes' last observations and infos into ``info`` (Gymnasium's same-step keys).
+
+        ``info["final_obs"]`` (an object array, masked by ``info["_final_obs"]``) and
+        ``info["final_info"]`` (each entry zero where no episode ended, with ``_``-prefixed masks).
+        Call it before the ended sub-envs are reset, with ``ended`` the (num_envs,) bool mask.
+        """
+        final_obs = np.empty(self.num_envs, dtype=object)
+        for i in np.flatnonzero(ended):
+            final_obs[i] = obs[i].copy()
+        info["final_obs"], info["_final_obs"] = final_obs, ended.copy()
+        final_info = {key: np.where(ended, value, np.zeros_like(value)) for key, value in info.items()
+                      if not key.startswith(("final", "_final"))}
+        final_info.update({f"_{key}": ended.copy() for key in list(final_info)})
+        info["final_info"], info["_final_info"] = final_info, ended.copy()
+
+    def close(self, **kwargs):
+        self.env.close()
