@@ -249,3 +249,17 @@ def test_the_env_computes_with_the_functions_it_is_given():
     _, custom_reward, _, _, custom_info = custom.step(actions)
     np.testing.assert_allclose(custom_reward, 2 * reward)
     assert not custom_info["is_success"].any()
+
+
+def test_torch_in_and_out():
+    envs = ArmReachVectorEnv(2, nthread=1, output="torch")
+    obs, _ = envs.reset(seed=0)
+    assert isinstance(obs, torch.Tensor) and obs.shape == (2, 30) and obs.dtype == torch.float32
+    obs, reward, terminated, truncated, info = envs.step(torch.zeros(2, 7))
+    assert isinstance(reward, torch.Tensor) and reward.dtype == torch.float64
+    assert truncated.dtype == torch.bool and isinstance(info["distance"], np.ndarray)
+    numpy_envs = ArmReachVectorEnv(2, nthread=1)
+    numpy_envs.reset(seed=0)
+    np.testing.assert_array_equal(numpy_envs.step(np.zeros((2, 7)))[0], obs.numpy())
+    with pytest.raises(ValueError, match="output must be"):
+        ArmReachVectorEnv(2, output="jax")

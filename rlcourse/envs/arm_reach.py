@@ -457,14 +457,19 @@ class ArmReachVectorEnv(BatchedVectorEnv):
     Args:
         num_envs: how many envs (256 by default).
         nthread: threads for the physics (0: one per CPU core).
+        output: "numpy" (the default) or "torch": observations, rewards, terminated and
+            truncated come back as CPU torch tensors (float32, float64, bool); ``info`` stays numpy.
         **env_kwargs: :class:`ArmReachEnv`'s keyword arguments (``task``, ``initial_noise``,
             ``reward_weights``, ``functions``), not rendering ones; render with a single env.
     """
 
     _BOUND = ("_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat", "_site_xpos", "_site_xmat")
 
-    def __init__(self, num_envs: int = 256, nthread: int = 0, **env_kwargs):
+    def __init__(self, num_envs: int = 256, nthread: int = 0, output: str = "numpy", **env_kwargs):
+        if output not in ("numpy", "torch"):
+            raise ValueError(f"output must be 'numpy' or 'torch', got {output!r}")
         super().__init__(ArmReachEnv, num_envs, nthread, env_kwargs)
+        self.output = output
         self.task = self.env.task
         self._bind_fields()
         self._target_pos = np.zeros((self.num_envs, 3))
@@ -524,7 +529,7 @@ class ArmReachVectorEnv(BatchedVectorEnv):
         self._seed_generators(seed)
         self._reset_envs(np.arange(self.num_envs))
         distance = np.linalg.norm(self._target_pos - self._site_xpos[:, self.env.site], axis=1)
-        return self._observations(), {"distance": distance}
+        return self._convert(self._observations()), {"distance": distance}
 
     def step(self, actions):
         if not self._rngs:
@@ -551,7 +556,15 @@ class ArmReachVectorEnv(BatchedVectorEnv):
             self._add_final(obs, info, truncated)
             self._reset_envs(ended)
             obs[ended] = self._observations(ended)
-        return obs, reward, terminated, truncated, info
+        return self._convert(obs), self._convert(reward), self._convert(terminated), self._convert(truncated), info
+
+    def _convert(self, array: np.ndarray):
+        """``array`` as it is, or as a torch tensor (sharing its memory) when ``output="torch"``."""
+        if self.output == "torch":
+            import torch
+
+            return torch.from_numpy(array)
+        return array
 
 
 # ---- measuring a policy ---------------------------------------------------------------------------
