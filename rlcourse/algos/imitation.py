@@ -1,0 +1,275 @@
+"""Behaviour cloning and DAgger (CS285 homework 1's algorithms), plain functions and one small class.
+
+The pieces, in the order lesson 05 builds them:
+
+- :func:`load_expert`: a trained PPO agent (``rlcourse.algos.ppo``) as the expert, checked
+  against the env it is meant for;
+- :func:`collect_trajectories`: run a policy until a step budget is used up, whole episodes;
+- :class:`ReplayBuffer`: the aggregated (observation, action) pairs, and a random batch of them;
+- :class:`MLPPolicy` and :func:`bc_update`: regression of the expert's actions;
+- :func:`relabel`: the expert's actions for the states the learner visited (DAgger's step);
+- :func:`run_dagger`: behaviour cloning, then DAgger iterations, with an evaluation after each.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+from rlcourse.algos import ppo
+from rlcourse.checkpoints import CheckpointError
+
+
+# ---- the expert ----------------------------------------------------------------------------
+def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent:
+    """The PPO agent saved at ``path`` (weights and observation statistics, no pickle), checked against ``env``.
+
+    Raises:
+        FileNotFoundError: no file at ``path`` (with what to do about it).
+        CheckpointError: the file is damaged, or not an agent's.
+        ValueError: the agent was trained for another observation or action size than ``env``'s.
+    """
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"no expert at {path}: train one with scripts/train_experts.py, "
+                                f"or check the path")
+    try:
+        expert = ppo.load_agent(path)
+    except KeyError as error:
+        raise CheckpointError(f"{path} is not a PPO agent's file (no {error} in it)") from error
+    expected_obs = int(np.prod(env.observation_space.shape))
+    got_obs = int(expert.obs_rms.mean.shape[0])
+    if got_obs != expected_obs:
+        raise ValueError(f"the expert in {path} takes observations of size {got_obs}, but "
+                         f"{env.spec.id if env.spec else type(env).__name__} gives {expected_obs}: "
+                         "an expert for another env (or other env options)?")
+    if expert.action_low.shape[0] != env.action_space.shape[0]:
+        raise ValueError(f"the expert in {path} gives {expert.action_low.shape[0]} actions, the env takes "
+                         f"{env.action_space.shape[0]}")
+    return expert
+
+
+# ---- collecting experience -------------------------------------------------------------------
+@dataclass
+class Trajectory:
+    """One episode: observations (T, D) the actions were chosen from, actions (T, A), rewards (T,).
+
+    ``terminated``: the episode ended by the env's own rule (a fall), not by the time limit.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+
+    def __len__(self) -> int:
+        return len(self.rewards)
+
+    @property
+    def episode_return(self) -> float:
+        return float(self.rewards.sum())
+
+
+def collect_trajectories(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], min_steps: int,
+                         max_episode_steps: int, seed: int | None = None) -> list[Trajectory]:
+    """Whole episodes of ``policy`` in ``env`` until at least ``min_steps`` steps are collected in all.
+
+    Each episode lasts until the env ends it or ``max_episode_steps`` steps, whichever comes
+    first. The first reset uses ``seed``; later ones continue the env's generator. Actions are
+    clipped to the action space before they are stored and stepped (the label an expert gives
+    is the action the env carries out).
+    """
+    if min_steps < 1 or max_episode_steps < 1:
+        raise ValueError(f"min_steps and max_episode_steps must be at least 1, got {min_steps}, {max_episode_steps}")
+    low, high = env.action_space.low, env.action_space.high
+    trajectories, steps = [], 0
+    observation, _ = env.reset(seed=seed)
+    while steps < min_steps:
+        observations, actions, rewards = [], [], []
+        terminated = False
+        for _ in range(max_episode_steps):
+            action = np.clip(policy(observation), low, high)
+            observations.append(observation)
+            actions.append(action)
+            observation, reward, terminated, truncated, _ = env.step(action)
+            rewards.append(reward)
+            if terminated or truncated:
+                break
+        trajectories.append(Trajectory(np.asarray(observations, dtype=np.float32),
+                                       np.asarray(actions, dtype=np.float32),
+                                       np.asarray(rewards, dtype=np.float64), bool(terminated)))
+        steps += len(rewards)
+        observation, _ = env.reset()
+    return trajectories
+
+
+class ReplayBuffer:
+    """Every (observation, action) pair added so far, aggregated: DAgger's growing dataset."""
+
+    def __init__(self):
+        self.observations = np.zeros((0, 0), dtype=np.float32)
+        self.actions = np.zeros((0, 0), dtype=np.float32)
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+    def add(self, observations: np.ndarray, actions: np.ndarray) -> None:
+        """Append N pairs: observations (N, D), actions (N, A)."""
+        observations = np.asarray(observations, dtype=np.float32)
+        actions = np.asarray(actions, dtype=np.float32)
+        if len(observations) != len(actions):
+            raise ValueError(f"{len(observations)} observations but {len(actions)} actions")
+        if len(self) == 0:
+            self.observations, self.actions = observations.copy(), actions.copy()
+        else:
+            self.observations = np.concatenate([self.observations, observations])
+            self.actions = np.concatenate([self.actions, actions])
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """``batch_size`` pairs drawn uniformly with replacement: (B, D), (B, A)."""
+        if len(self) == 0:
+            raise ValueError("the buffer is empty: add expert data first")
+        index = rng.integers(0, len(self), size=batch_size)
+        return self.observations[index], self.actions[index]
+
+
+# ---- the learner --------------------------------------------------------------------------------
+class MLPPolicy(nn.Module):
+    """A deterministic MLP policy, observation (D,) -> action (A,), as in CS285 (2 x 64 tanh by default).
+
+    ``input_mean`` and ``input_std`` standardise the inputs (set them from the expert data with
+    :meth:`fit_normalization`; the default passes inputs through unchanged). They are buffers,
+    saved with the weights.
+    """
+
+    def __init__(self, observation_size: int, action_size: int, hidden_sizes: tuple[int, ...] = (64, 64)):
+        super().__init__()
+        sizes = [observation_size, *hidden_sizes]
+        layers: list[nn.Module] = []
+        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+            layers += [nn.Linear(n_in, n_out), nn.Tanh()]
+        layers.append(nn.Linear(sizes[-1], action_size))
+        self.net = nn.Sequential(*layers)
+        self.register_buffer("input_mean", torch.zeros(observation_size))
+        self.register_buffer("input_std", torch.ones(observation_size))
+
+    def fit_normalization(self, observations: np.ndarray, min_std: float = 1e-3) -> None:
+        """Standardise inputs with the mean and std of ``observations`` (N, D) (stds below ``min_std`` raised to it)."""
+        observations = torch.as_tensor(np.asarray(observations), dtype=torch.float32)
+        self.input_mean.copy_(observations.mean(0))
+        self.input_std.copy_(observations.std(0).clamp_min(min_std))
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.net((observations - self.input_mean) / self.input_std)
+
+    @torch.no_grad()
+    def policy(self, observation: np.ndarray) -> np.ndarray:
+        """Raw observation (D,) or (N, D) -> action (A,) or (N, A), a numpy array."""
+        single = np.ndim(observation) == 1
+        action = self(torch.as_tensor(np.atleast_2d(observation), dtype=torch.float32)).numpy()
+        return action[0] if single else action
+
+
+def bc_update(policy: MLPPolicy, optimizer: torch.optim.Optimizer, observations: np.ndarray,
+              actions: np.ndarray) -> float:
+    """One gradient step of mean squared error between the policy's actions and the expert's; returns the loss.
+
+    The loss must be computed on the network's tensor output: an action converted to numpy
+    (``policy.policy(obs)``) carries no gradient, and ``backward`` then fails with
+    "element 0 of tensors does not require grad".
+    """
+    predicted = policy(torch.as_tensor(observations, dtype=torch.float32))
+    loss = torch.mean((predicted - torch.as_tensor(actions, dtype=torch.float32)) ** 2)
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+    return float(loss.item())
+
+
+def relabel(observations: np.ndarray, expert: Callable[[np.ndarray], np.ndarray],
+            action_space: gym.spaces.Box) -> np.ndarray:
+    """The expert's actions (N, A) for the states (N, D) the learner visited, clipped to the action space."""
+    return np.clip(expert(np.asarray(observations)), action_space.low, action_space.high).astype(np.float32)
+
+
+# ---- the whole loop -------------------------------------------------------------------------------
+@dataclass
+class ImitationConfig:
+    """CS285 hw1's settings by default (names as in its ``run_hw1.py`` where it has one)."""
+
+    expert_steps: int = 2000
+    """steps of expert data to start from (CS285: 2 rollouts of 1000 steps)"""
+    train_steps_per_iteration: int = 1000
+    """gradient steps per iteration (num_agent_train_steps_per_iter)"""
+    batch_size: int = 100
+    """pairs per gradient step (train_batch_size)"""
+    learning_rate: float = 5e-3
+    """Adam's step size"""
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """the learner's MLP (n_layers = 2, size = 64)"""
+    normalize_inputs: bool = False
+    """standardise the learner's inputs with the expert data's mean and std"""
+    dagger_iterations: int = 10
+    """DAgger iterations after behaviour cloning (n_iter - 1)"""
+    dagger_steps: int = 1000
+    """learner steps relabelled and aggregated per iteration (batch_size in CS285)"""
+    episode_length: int = 1000
+    """the most steps of one episode, for data and evaluation (ep_len)"""
+    eval_steps: int = 5000
+    """steps of whole episodes per evaluation (eval_batch_size): about 5 episodes of 1000"""
+    eval_seed: int = 10_000
+    """every evaluation starts from this seed: the same episodes' starts, comparable percentages"""
+
+
+@dataclass
+class ImitationHistory:
+    """One entry per evaluation: 0 is behaviour cloning, 1..n the DAgger iterations."""
+
+    mean_return: list[float] = field(default_factory=list)
+    std_return: list[float] = field(default_factory=list)
+    dataset_size: list[int] = field(default_factory=list)
+    final_loss: list[float] = field(default_factory=list)
+
+
+def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config: ImitationConfig | None = None,
+               seed: int = 0, dagger: bool = True) -> tuple[MLPPolicy, ImitationHistory]:
+    """Behaviour cloning on expert data, then (``dagger=True``) DAgger's iterations; evaluate after each.
+
+    Each iteration rolls out the current learner for ``dagger_steps`` steps, relabels those
+    states with the expert's actions, adds them to the buffer and continues training the same
+    network (retraining from scratch each time did worse in the prototype).
+    """
+    config = config or ImitationConfig()
+    rng = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+    observation_size = int(np.prod(env.observation_space.shape))
+    policy = MLPPolicy(observation_size, env.action_space.shape[0], config.hidden_sizes)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
+    buffer = ReplayBuffer()
+    history = ImitationHistory()
+    expert_data = collect_trajectories(env, expert, config.expert_steps, config.episode_length, seed=seed)
+    buffer.add(np.concatenate([t.observations for t in expert_data]), np.concatenate([t.actions for t in expert_data]))
+    if config.normalize_inputs:
+        policy.fit_normalization(buffer.observations)
+
+    for iteration in range(config.dagger_iterations + 1 if dagger else 1):
+        if iteration > 0:
+            visited = collect_trajectories(env, policy.policy, config.dagger_steps, config.episode_length)
+            states = np.concatenate([t.observations for t in visited])
+            buffer.add(states, relabel(states, expert, env.action_space))
+        loss = float("nan")
+        for _ in range(config.train_steps_per_iteration):
+            loss = bc_update(policy, optimizer, *buffer.sample(config.batch_size, rng))
+        evaluation = collect_trajectories(env, policy.policy, config.eval_steps, config.episode_length,
+                                          seed=config.eval_seed)
+        returns = [t.episode_return for t in evaluation]
+        history.mean_return.append(float(np.mean(returns)))
+        history.std_return.append(float(np.std(returns)))
+        history.dataset_size.append(len(buffer))
+        history.final_loss.append(loss)
+    return policy, history

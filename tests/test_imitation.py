@@ -1,0 +1,110 @@
+"""Checks of rlcourse.algos.imitation: experts, trajectories, the buffer, the BC update, relabelling, DAgger."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import rlcourse
+from rlcourse.algos import imitation, ppo
+
+
+def pendulum_expert(observation: np.ndarray) -> np.ndarray:
+    """A PD controller that balances InvertedPendulum-v5 (obs: cart x, pole angle, their velocities)."""
+    batch = np.atleast_2d(observation)
+    action = (2.0 * batch[:, 0] + 20.0 * batch[:, 1] + 1.0 * batch[:, 2] + 3.0 * batch[:, 3])[:, None]
+    return action[0] if np.ndim(observation) == 1 else action
+
+
+def test_the_pd_expert_balances():
+    env = gym.make("InvertedPendulum-v5")
+    trajectories = imitation.collect_trajectories(env, pendulum_expert, 500, 500, seed=0)
+    assert len(trajectories) == 1 and len(trajectories[0]) == 500 and not trajectories[0].terminated
+
+
+def test_collect_trajectories_gives_whole_episodes_up_to_the_budget_with_clipped_actions():
+    env = gym.make("InvertedPendulum-v5")
+    wild = lambda o: np.array([10.0])  # noqa: E731  (pushes the cart off: short episodes, actions past the bound)
+    trajectories = imitation.collect_trajectories(env, wild, 50, 1000, seed=1)
+    assert sum(len(t) for t in trajectories) >= 50
+    assert sum(len(t) for t in trajectories[:-1]) < 50  # it stopped after the episode that passed the budget
+    assert all(t.terminated for t in trajectories)
+    assert np.all(np.concatenate([t.actions for t in trajectories]) == env.action_space.high)
+    capped = imitation.collect_trajectories(env, pendulum_expert, 30, 10, seed=0)
+    assert [len(t) for t in capped] == [10, 10, 10] and not any(t.terminated for t in capped)
+    with pytest.raises(ValueError, match="at least 1"):
+        imitation.collect_trajectories(env, wild, 0, 10)
+
+
+def test_replay_buffer_aggregates_and_samples():
+    buffer = imitation.ReplayBuffer()
+    with pytest.raises(ValueError, match="empty"):
+        buffer.sample(4, np.random.default_rng(0))
+    buffer.add(np.zeros((3, 2)), np.zeros((3, 1)))
+    buffer.add(np.ones((5, 2)), np.ones((5, 1)))
+    assert len(buffer) == 8
+    obs, act = buffer.sample(1000, np.random.default_rng(0))
+    assert obs.shape == (1000, 2) and act.shape == (1000, 1)
+    np.testing.assert_array_equal(obs[:, 0], act[:, 0])  # pairs stay pairs
+    assert 0.5 < obs.mean() < 0.75  # 5 of 8 are ones
+    with pytest.raises(ValueError, match="3 observations but 2 actions"):
+        buffer.add(np.zeros((3, 2)), np.zeros((2, 1)))
+
+
+def test_bc_update_fits_a_linear_expert():
+    rng = np.random.default_rng(0)
+    observations = rng.normal(size=(512, 4)).astype(np.float32)
+    actions = observations @ np.array([[1.0], [-2.0], [0.5], [0.0]], dtype=np.float32)
+    policy = imitation.MLPPolicy(4, 1)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=5e-3)
+    first = imitation.bc_update(policy, optimizer, observations, actions)
+    for _ in range(500):
+        last = imitation.bc_update(policy, optimizer, observations, actions)
+    assert last < 0.05 * first
+
+
+def test_normalization_is_saved_with_the_policy(tmp_path):
+    policy = imitation.MLPPolicy(3, 2)
+    policy.fit_normalization(np.array([[0.0, 1.0, 5.0], [2.0, 1.0, 7.0]]))
+    np.testing.assert_allclose(policy.input_mean.numpy(), [1.0, 1.0, 6.0])
+    assert policy.input_std[1].item() == pytest.approx(1e-3)  # a constant input: the floor, not 0
+    path = rlcourse.save_checkpoint(policy, tmp_path / "bc.pt")
+    loaded = imitation.MLPPolicy(3, 2)
+    rlcourse.load_checkpoint(path, into=loaded)
+    probe = np.array([[1.0, 2.0, 3.0]])
+    np.testing.assert_array_equal(loaded.policy(probe), policy.policy(probe))
+
+
+def test_relabel_clips_to_the_action_space():
+    space = gym.spaces.Box(-1.0, 1.0, (2,))
+    labels = imitation.relabel(np.zeros((3, 4)), lambda o: np.full((len(o), 2), 5.0), space)
+    np.testing.assert_array_equal(labels, np.ones((3, 2)))
+
+
+def test_load_expert_says_what_is_wrong(tmp_path):
+    env = gym.make("InvertedPendulum-v5")
+    with pytest.raises(FileNotFoundError, match="train one"):
+        imitation.load_expert(tmp_path / "missing.pt", env)
+    agent = ppo.Agent(4, env.action_space.low, env.action_space.high)
+    path = ppo.save_agent(agent, tmp_path / "expert.pt")
+    loaded = imitation.load_expert(path, env)
+    probe = np.zeros((2, 4), np.float32)
+    np.testing.assert_array_equal(loaded.policy(probe), agent.policy(probe))
+    with pytest.raises(ValueError, match="size 4"):
+        imitation.load_expert(path, gym.make("Hopper-v5"))
+    broken = tmp_path / "broken.pt"
+    broken.write_bytes(path.read_bytes()[:500])
+    with pytest.raises(rlcourse.CheckpointError):
+        imitation.load_expert(broken, env)
+
+
+def test_dagger_aggregates_and_evaluates_each_iteration():
+    env = gym.make("InvertedPendulum-v5")
+    config = imitation.ImitationConfig(expert_steps=200, train_steps_per_iteration=50, dagger_iterations=2,
+                                       dagger_steps=100, episode_length=200, eval_steps=200)
+    policy, history = imitation.run_dagger(env, pendulum_expert, config, seed=0)
+    assert len(history.mean_return) == 3
+    assert history.dataset_size[0] >= 200
+    assert all(b - a >= 100 for a, b in zip(history.dataset_size, history.dataset_size[1:]))
+    _, bc_only = imitation.run_dagger(env, pendulum_expert, config, seed=0, dagger=False)
+    assert len(bc_only.mean_return) == 1 and bc_only.mean_return[0] == history.mean_return[0]
