@@ -34,16 +34,9 @@ defaults = dict(num_steps=32, update_epochs=5, num_minibatches=4, learning_rate=
 config = ppo.PPOConfig(**{**defaults, **json.loads(args.config)})
 weights = RewardWeights(**json.loads(args.reward))
 envs = ArmReachVectorEnv(args.envs, nthread=args.nthread, task=args.task, reward_weights=weights)
-evaluations = []
-
-
-def callback(history):
-    pass
-
-
 start = time.perf_counter()
 agent, history = ppo.train(envs, config, seed=args.seed, total_steps=10**9, max_seconds=args.seconds,
-                           progress=False, callback=callback)
+                           progress=False)
 train_s = time.perf_counter() - start
 ppo.save_agent(agent, out / f"{args.name}.pt")
 result = evaluate_reach(lambda o: agent.policy(o, deterministic=True), task=args.task, nthread=args.nthread)

@@ -201,3 +201,11 @@ def test_train_uses_the_functions_it_is_given():
     train(Bandit, SMALL, seed=0, total_steps=4 * 32 * 2, progress=False, functions=functions)
     assert calls["advantages"] == 2  # one per update
     assert calls["policy_loss"] == calls["value_loss"] == 2 * SMALL.update_epochs * SMALL.num_minibatches
+
+
+def test_callback_gets_the_history_and_the_agent_after_every_update():
+    seen = []
+    agent, _ = train(Bandit, SMALL, seed=0, total_steps=4 * 32 * 3, progress=False,
+                     callback=lambda history, current: seen.append((len(history.env_steps), current)))
+    assert [n for n, _ in seen] == [1, 2, 3]
+    assert all(current is agent for _, current in seen)

@@ -421,7 +421,7 @@ def _ended_info(info: dict, key: str, ended: np.ndarray) -> np.ndarray | None:
 
 def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig | None = None, seed: int = 0,
           total_steps: int = 1_000_000, *, max_seconds: float | None = None, agent: Agent | None = None,
-          callback: Callable[[History], None] | None = None, progress: bool = True,
+          callback: Callable[[History, Agent], None] | None = None, progress: bool = True,
           description: str = "PPO", functions: PPOFunctions = PPOFunctions()) -> tuple[Agent, History]:
     """Train a PPO agent for ``total_steps`` env steps (or ``max_seconds``, whichever comes first).
 
@@ -433,7 +433,8 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
         total_steps: env steps in all, counting every env (autoreset steps included).
         max_seconds: stop after the update that passes this wall time (None: no limit).
         agent: continue training this agent (e.g. on a harder level) instead of a new one.
-        callback: called with the history after every update (a live plot, say).
+        callback: called as ``callback(history, agent)`` after every update (a live plot, an
+            evaluation, a checkpoint of the best agent so far).
         progress: show a progress bar with the latest return and success rate.
         functions: the advantage estimator and the two losses (a learner's own, say).
 
@@ -561,7 +562,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                     postfix["success"] = f"{100 * history.success_rate[-1]:.0f}%"
                 bar.set_postfix(postfix)
             if callback is not None:
-                callback(history)
+                callback(history, agent)
     finally:
         if bar is not None:
             bar.close()
