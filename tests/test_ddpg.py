@@ -9,6 +9,7 @@ from rlcourse.algos.ddpg import (
     Actor,
     Agent,
     DDPGConfig,
+    DDPGFunctions,
     ReplayMemory,
     actor_loss,
     clipped_double_q_target,
@@ -202,6 +203,34 @@ def test_evaluations_can_fly_another_env(tmp_path):
                        checkpoint_dir=tmp_path, progress=False)
     assert len(history.evaluations) == 1
     assert task._steps > 0  # the given env flew the evaluation (training never touches it)
+
+
+def test_train_uses_the_functions_it_is_given(tmp_path):
+    calls = dict.fromkeys(["sample", "map_action", "critic_target", "clipped_double_q_target", "critic_loss",
+                           "actor_loss", "soft_update"], 0)
+    references = DDPGFunctions()
+
+    def counted(name):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return getattr(references, name)(*args, **kwargs)
+        return wrapper
+
+    functions = DDPGFunctions(**{name: counted(name) for name in calls})
+    config = DDPGConfig(**{**TINY.__dict__, "normalize_observations": False})  # TD3: two critics, delay 2
+    train(lambda: QuadrotorHoverEnv(max_episode_steps=100), config, seed=0, max_env_steps=300, checkpoint_dir=tmp_path,
+          progress=False, functions=functions)
+    updates = 300 - config.learning_starts
+    assert calls["map_action"] == 300 and calls["sample"] == updates
+    assert calls["clipped_double_q_target"] == updates and calls["critic_target"] == 0
+    assert calls["critic_loss"] == 2 * updates  # one per critic
+    assert calls["actor_loss"] == updates // 2 and calls["soft_update"] == 2 * (updates // 2)  # actor and critics
+    plain = DDPGConfig.plain(hidden_sizes=(16, 16), batch_size=32, learning_starts=200, eval_every_steps=300,
+                             eval_episodes=1)  # one critic, no delay
+    calls.update(dict.fromkeys(calls, 0))
+    train(lambda: QuadrotorHoverEnv(max_episode_steps=100), plain, seed=0, max_env_steps=250, checkpoint_dir=tmp_path,
+          progress=False, functions=functions)
+    assert calls["critic_target"] == calls["actor_loss"] == 50 and calls["clipped_double_q_target"] == 0
 
 
 def test_train_needs_a_budget():

@@ -2,8 +2,8 @@
 
 Read top to bottom, in CleanRL's order: the configuration, the replay memory, the action
 mapping, the actor and the critic, the targets and losses (each a small function the lesson
-turns into an exercise), one update, then the training loop with its evaluations and
-checkpoints.
+turns into an exercise; :class:`DDPGFunctions` passes a learner's own to the training), one
+update, then the training loop with its evaluations and checkpoints.
 
 DDPG (Lillicrap et al. 2016) learns a deterministic actor mu(s) and a critic Q(s, a) from a
 replay memory: the critic regresses onto the TD target r + gamma Q'(s', mu'(s')) of slowly
@@ -353,11 +353,38 @@ def actor_loss(actor: nn.Module, critic: nn.Module, observations: torch.Tensor) 
     return -critic(observations, actor(observations)).mean()
 
 
+# ---- the pieces a learner writes ------------------------------------------------------------
+@dataclass
+class DDPGFunctions:
+    """The pieces of DDPG and TD3 a lesson's learner writes; :func:`update` and :func:`train` use these.
+
+    Each defaults to this module's reference, so ``DDPGFunctions()`` is the reference DDPG, and
+    ``DDPGFunctions(actor_loss=my_actor_loss)`` swaps in one piece of a learner's own.
+    """
+
+    sample: Callable = ReplayMemory.sample
+    """(memory, batch_size, rng) -> Batch, as ``ReplayMemory.sample``"""
+    map_action: Callable = map_action
+    """(action in [-1, 1], low, high) -> the env's action"""
+    critic_target: Callable = critic_target
+    """(rewards, next_q, terminated, gamma) -> targets, one critic (DDPG)"""
+    clipped_double_q_target: Callable = clipped_double_q_target
+    """(rewards, next_q1, next_q2, terminated, gamma) -> targets, two critics (TD3)"""
+    critic_loss: Callable = critic_loss
+    """(q_values, targets) -> scalar tensor"""
+    actor_loss: Callable = actor_loss
+    """(actor, critic, observations) -> scalar tensor"""
+    soft_update: Callable = soft_update
+    """(target, source, tau) -> None, in place"""
+
+
 # ---- one update ---------------------------------------------------------------------------
 def update(agent: Agent, actor_optimizer: torch.optim.Optimizer, critic_optimizer: torch.optim.Optimizer,
            batch: Batch, config: DDPGConfig, update_actor: bool,
-           generator: torch.Generator | None = None) -> dict[str, float]:
+           generator: torch.Generator | None = None, functions: DDPGFunctions = DDPGFunctions()) -> dict[str, float]:
     """One critic step on ``batch``; if ``update_actor``, then one actor step and the soft updates.
+
+    The targets, losses and soft updates are ``functions``' (the references by default).
 
     Returns:
         ``critic_loss``, ``q`` (mean Q(s, a) of the first critic) and, when the actor moved,
@@ -372,23 +399,23 @@ def update(agent: Agent, actor_optimizer: torch.optim.Optimizer, critic_optimize
                                                   generator)
         next_q = [target(next_observations, next_actions) for target in agent.critic_targets]
         if len(next_q) == 2:
-            targets = clipped_double_q_target(rewards, next_q[0], next_q[1], terminated, config.gamma)
+            targets = functions.clipped_double_q_target(rewards, next_q[0], next_q[1], terminated, config.gamma)
         else:
-            targets = critic_target(rewards, next_q[0], terminated, config.gamma)
+            targets = functions.critic_target(rewards, next_q[0], terminated, config.gamma)
     q_values = [critic(observations, actions) for critic in agent.critics]
-    loss = sum(critic_loss(q, targets) for q in q_values)
+    loss = sum(functions.critic_loss(q, targets) for q in q_values)
     critic_optimizer.zero_grad()
     loss.backward()
     critic_optimizer.step()
     stats = {"critic_loss": loss.item() / len(q_values), "q": q_values[0].mean().item()}
 
     if update_actor:
-        policy_loss = actor_loss(agent.actor, agent.critics[0], observations)
+        policy_loss = functions.actor_loss(agent.actor, agent.critics[0], observations)
         actor_optimizer.zero_grad()
         policy_loss.backward()
         actor_optimizer.step()
-        soft_update(agent.actor_target, agent.actor, config.tau)
-        soft_update(agent.critic_targets, agent.critics, config.tau)
+        functions.soft_update(agent.actor_target, agent.actor, config.tau)
+        functions.soft_update(agent.critic_targets, agent.critics, config.tau)
         stats["actor_loss"] = policy_loss.item()
     return stats
 
@@ -444,8 +471,9 @@ def _exploration_std(config: DDPGConfig, used: float) -> float:
 def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None, seed: int = 0, *,
           max_env_steps: int | None = None, max_seconds: float | None = None,
           evaluate_fn: Callable[..., EvaluationResult] = evaluate, evaluation_env: gym.Env | None = None,
-          checkpoint_dir: str | os.PathLike | None = None, on_evaluation: Callable[[History], None] | None = None, progress: bool = True,
-          description: str = "DDPG") -> tuple[Agent, History]:
+          checkpoint_dir: str | os.PathLike | None = None, on_evaluation: Callable[[History], None] | None = None,
+          progress: bool = True, description: str = "DDPG",
+          functions: DDPGFunctions = DDPGFunctions()) -> tuple[Agent, History]:
     """Train DDPG (or TD3, per ``config``) until ``max_env_steps`` or ``max_seconds`` runs out; restore the best actor.
 
     Every ``config.eval_every_steps`` env steps (and once at the end) the deterministic actor
@@ -469,6 +497,9 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
         checkpoint_dir: where the checkpoints go (default ``runs/ddpg/seed<seed>``).
         on_evaluation: called with the history after every evaluation (a live plot, say).
         progress: show a progress bar with the latest evaluation's return.
+        description: the progress bar's label.
+        functions: the replay sampling, action mapping, targets, losses and soft update (a
+            learner's own, say; the references by default).
 
     Returns:
         The agent (``agent.policy`` acts; its actor is the best evaluated one) and the :class:`History`.
@@ -544,7 +575,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                     action = agent.actor(agent.normalize(observation[None]))[0].numpy()
                 action = np.clip(action + rng.normal(0.0, _exploration_std(config, used()), size=action_size),
                                  -1.0, 1.0).astype(np.float32)
-            next_observation, reward, terminated, truncated, _ = train_env.step(map_action(action, space.low, space.high))
+            next_observation, reward, terminated, truncated, _ = train_env.step(functions.map_action(action, space.low, space.high))
             # CRUCIAL: store `terminated`, not `terminated or truncated`: a time-limit cut must bootstrap.
             memory.add(observation, action, float(reward) * config.reward_scale, next_observation, terminated)
             observation = next_observation
@@ -561,9 +592,10 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
             # -- learn: one critic update per env step once the warm-up is over --
             if steps > config.learning_starts:
                 history.updates += 1
-                step_stats = update(agent, actor_optimizer, critic_optimizer, memory.sample(config.batch_size, rng),
-                                    config, update_actor=history.updates % config.policy_delay == 0,
-                                    generator=generator)
+                step_stats = update(agent, actor_optimizer, critic_optimizer,
+                                    functions.sample(memory, config.batch_size, rng), config,
+                                    update_actor=history.updates % config.policy_delay == 0, generator=generator,
+                                    functions=functions)
                 for name, value in step_stats.items():
                     stats[name].append(value)
 
