@@ -24,6 +24,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse.envs.batched import BatchedVectorEnv
+from rlcourse.envs.rendering import MujocoFrameRendering
 from rlcourse.envs.validation import checked_action
 
 MODEL_PATH = Path(__file__).parent / "assets" / "arm_reach.xml"
@@ -253,7 +254,7 @@ def _check_task(task: str) -> str:
 
 
 # ---- the single env ---------------------------------------------------------------------------
-class ArmReachEnv(gym.Env):
+class ArmReachEnv(MujocoFrameRendering, gym.Env):
     r"""
     ## Description
     A 7-joint arm with the kinematics and joint limits of a Franka Emika Panda stands on the
@@ -417,23 +418,6 @@ class ArmReachEnv(gym.Env):
         obs = self._observation()
         info = {name: value[0].item() for name, value in info.items()}
         return obs, float(reward[0]), False, bool(truncated[0]), info
-
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode: make the env with render_mode='rgb_array'.")
-            return None
-        if self._video is None:
-            from rlcourse.video import MujocoFrames  # loads mediapy and makes the GL context on first use
-
-            self._video = MujocoFrames(self.model, self.height, self.width, camera=self.camera)
-        frame = self._video.capture(self.data)
-        self._video.frames.clear()  # the env hands out one frame at a time and keeps none
-        return frame
-
-    def close(self):
-        if self._video is not None:
-            self._video.close()
-            self._video = None
 
 
 # ---- the batched env ----------------------------------------------------------------------------

@@ -19,6 +19,8 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.envs.rendering import MujocoFrameRendering
+from rlcourse.envs.validation import checked_action
 from rlcourse.evaluation import EvaluationResult, evaluate
 
 MODEL_PATH = Path(__file__).parent / "assets" / "quadrotor_hover.xml"
@@ -93,7 +95,7 @@ def hover_reward(position_error: float, speed: float, spin: float, action: np.nd
     }
 
 
-class QuadrotorHoverEnv(gym.Env):
+class QuadrotorHoverEnv(MujocoFrameRendering, gym.Env):
     r"""
     ## Description
     A small quadrotor (0.8 kg, an X frame with rotors 0.141 m from the centre, about a
@@ -304,13 +306,7 @@ class QuadrotorHoverEnv(gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} (one command per motor), "
-                             f"got shape {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action}")
-        action = np.clip(action, -1.0, 1.0)
+        action = np.clip(checked_action(action, self.action_space, "one command per motor"), -1.0, 1.0)
         thrust = motor_thrust(action, self.hover_thrust)
         self.data.ctrl[:] = thrust
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
@@ -329,23 +325,6 @@ class QuadrotorHoverEnv(gym.Env):
         info = {f"reward_{name}": value for name, value in terms.items()}
         info.update(position_error=error, thrust=thrust, crash=crash, crash_cause=cause, is_success=not crash)
         return self._observation(), float(sum(terms.values())), crash, truncated, info
-
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode: make the env with render_mode='rgb_array'.")
-            return None
-        if self._video is None:
-            from rlcourse.video import MujocoFrames  # loads mediapy and makes the GL context on first use
-
-            self._video = MujocoFrames(self.model, self.height, self.width, camera=self.camera)  # shadows off
-        frame = self._video.capture(self.data)
-        self._video.frames.clear()  # the env hands out one frame at a time and keeps none
-        return frame
-
-    def close(self):
-        if self._video is not None:
-            self._video.close()
-            self._video = None
 
 
 # ---- measuring flights --------------------------------------------------------------------
