@@ -479,16 +479,6 @@ class ArmReachVectorEnv(BatchedVectorEnv):
         for name in self._BOUND:
             setattr(self, name, self.batch.bind(name[1:]))
 
-    @property
-    def gripper_positions(self) -> np.ndarray:
-        """(num_envs, 3) each gripper's position now (m)."""
-        return self._site_xpos[:, self.env.site].copy()
-
-    @property
-    def target_positions(self) -> np.ndarray:
-        """(num_envs, 3) each env's target position (m)."""
-        return self._target_pos.copy()
-
     def _reset_envs(self, ids: np.ndarray) -> None:
         """Draw new start states and targets for sub-envs ``ids`` (each with its own generator)."""
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
