@@ -22,7 +22,7 @@ the notebook. Outside a notebook open a file with ``rerun file.rrd --bind 127.0.
 from __future__ import annotations
 
 import uuid
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +60,7 @@ def log_mujoco_geoms(recording: rr.RecordingStream, model, root: str = "world") 
     """
     import mujoco
 
-    recording.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # MuJoCo is z-up
+    recording.log(root.split("/")[0], rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # MuJoCo is z-up
     for g in range(model.ngeom):
         rgba = _geom_rgba(model, g)
         if rgba[3] == 0 or model.geom_group[g] > 2:  # invisible or hidden by default
@@ -114,58 +114,86 @@ def _geom_primitive(model, g: int, rgba: np.ndarray):
 class RerunRecorder:
     """Collect a MuJoCo rollout step by step and write it as one Rerun recording.
 
+    Several rollouts of the same model can share one recording, side by side: give each a
+    root (``roots=("world/expert", "world/learner")``) and ``spacing``, the offset in metres
+    from one copy to the next, and say which one a step belongs to with ``add_step(..., root=)``.
+    Each copy keeps its own clock (episodes of different lengths are fine); its scalars are
+    ``plots/<last part of the root>/<name>``.
+
     Args:
-        model: the ``mujoco.MjModel`` being simulated; its geoms are logged once at construction.
+        model: the ``mujoco.MjModel`` being simulated; its geoms are logged once per root at construction.
         application_id: the name the Rerun viewer shows for the recording.
+        roots: the entity path of each copy (all under the same first part, ``world``).
+        spacing: (3,) metres between consecutive copies.
 
     Attributes:
         recording: the underlying ``rr.RecordingStream``, for logging anything else
             (images, lidar rays, a target marker) with ``recording.set_time(...)`` and ``recording.log(...)``.
     """
 
-    def __init__(self, model, application_id: str):
+    def __init__(self, model, application_id: str, roots: Sequence[str] = ("world",),
+                 spacing: Sequence[float] = (0.0, 0.0, 0.0)):
+        if len({root.split("/")[0] for root in roots}) != 1 or len(set(roots)) != len(roots):
+            raise ValueError(f"roots must be distinct and share their first part (say world/a, world/b), got {roots}")
         self.model = model
+        self.roots = tuple(roots)
         self.recording = new_recording(application_id)
         self._memory = self.recording.memory_recording()  # everything logged is kept here until save()
-        log_mujoco_geoms(self.recording, model)
-        self._times: list[float] = []
-        self._positions: list[np.ndarray] = []   # each (nbody, 3)
-        self._quaternions: list[np.ndarray] = []  # each (nbody, 4), w x y z
-        self._scalars: dict[str, list[float]] = {}
+        for index, root in enumerate(self.roots):
+            log_mujoco_geoms(self.recording, model, root)
+            if index:
+                self.recording.log(root, rr.Transform3D(translation=index * np.asarray(spacing, dtype=float)),
+                                   static=True)
+        self._times: dict[str, list[float]] = {root: [] for root in self.roots}
+        self._positions: dict[str, list[np.ndarray]] = {root: [] for root in self.roots}  # each (nbody, 3)
+        self._quaternions: dict[str, list[np.ndarray]] = {root: [] for root in self.roots}  # each (nbody, 4), wxyz
+        self._scalars: dict[str, dict[str, list[float]]] = {root: {} for root in self.roots}
 
-    def add_step(self, data, **scalars: float) -> None:
-        """Record the body poses of ``data`` (a ``mujoco.MjData`` after ``mj_step``/``mj_forward``) and scalars."""
-        step = len(self._times)
+    def add_step(self, data, *, root: str | None = None, **scalars: float) -> None:
+        """Record the body poses of ``data`` (a ``mujoco.MjData`` after ``mj_step``/``mj_forward``) and scalars.
+
+        ``root``: which copy this step belongs to (the first one by default).
+        """
+        root = self.roots[0] if root is None else root
+        if root not in self._times:
+            raise ValueError(f"unknown root {root!r}: this recorder has {self.roots}")
+        step = len(self._times[root])
+        own = self._scalars[root]
         for name in scalars:
-            if name not in self._scalars:
-                self._scalars[name] = [np.nan] * step
-        for name, series in self._scalars.items():
+            if name not in own:
+                own[name] = [np.nan] * step
+        for name, series in own.items():
             series.append(float(scalars.get(name, np.nan)))
-        self._times.append(float(data.time))
-        self._positions.append(data.xpos.copy())
-        self._quaternions.append(data.xquat.copy())
+        self._times[root].append(float(data.time))
+        self._positions[root].append(data.xpos.copy())
+        self._quaternions[root].append(data.xquat.copy())
 
     def __len__(self) -> int:
-        return len(self._times)
+        return sum(len(times) for times in self._times.values())
 
     def save(self, path: str | Path) -> Path:
         """Send the collected steps (one ``send_columns`` per body and per scalar) and write ``path`` (.rrd).
 
         Call it once, after the rollout: what it writes is everything recorded so far.
         """
-        if not self._times:
+        if not len(self):
             raise ValueError("RerunRecorder.save: no steps recorded; call add_step(data) during the rollout first.")
         path = Path(path)
-        times = rr.TimeColumn(TIMELINE, duration=np.asarray(self._times))
-        positions = np.stack(self._positions)  # (T, nbody, 3)
-        quaternions = mujoco_to_rerun_quaternion(np.stack(self._quaternions))
-        for body in range(1, self.model.nbody):
-            self.recording.send_columns(
-                body_entity(self.model, body),
-                indexes=[times],
-                columns=rr.Transform3D.columns(translation=positions[:, body], quaternion=quaternions[:, body]),
-            )
-        log_scalar_series(self.recording, {k: np.asarray(v) for k, v in self._scalars.items()}, self._times)
+        for root in self.roots:
+            if not self._times[root]:
+                continue
+            times = rr.TimeColumn(TIMELINE, duration=np.asarray(self._times[root]))
+            positions = np.stack(self._positions[root])  # (T, nbody, 3)
+            quaternions = mujoco_to_rerun_quaternion(np.stack(self._quaternions[root]))
+            for body in range(1, self.model.nbody):
+                self.recording.send_columns(
+                    body_entity(self.model, body, root),
+                    indexes=[times],
+                    columns=rr.Transform3D.columns(translation=positions[:, body], quaternion=quaternions[:, body]),
+                )
+            prefix = "plots" if len(self.roots) == 1 else f"plots/{root.split('/')[-1]}"
+            log_scalar_series(self.recording, {k: np.asarray(v) for k, v in self._scalars[root].items()},
+                              self._times[root], prefix=prefix)
         atomic_write_bytes(path, self._memory.drain_as_bytes())
         return path
 

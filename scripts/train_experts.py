@@ -1,7 +1,12 @@
-"""Train lesson 05's MuJoCo locomotion experts with the course's PPO and keep the best of each.
+"""Train lesson 05's MuJoCo locomotion experts with the course's PPO or TD3 and keep the best of each.
 
     python scripts/train_experts.py Hopper-v5 --minutes 15 --seed 0
-    python scripts/train_experts.py Ant-v5 --minutes 40 --seed 0 --output runs/experts
+    python scripts/train_experts.py HalfCheetah-v5 --algo td3 --minutes 30 --seed 0
+    python scripts/train_experts.py Ant-v5 --algo td3 --minutes 75 --seed 0 --output runs/experts
+
+PPO (lesson 03's, 8 envs) is quick per step and enough for Hopper and Walker2d; TD3 (lesson
+02's, one env, one update per step) is slow per step but learns HalfCheetah and Ant from far
+fewer steps, where PPO stalls (HalfCheetah 1935 after 24 minutes of PPO).
 
 Every ``--eval-every`` seconds of training the deterministic policy flies ``--eval-episodes``
 episodes (always the same seeds, never used in training); the best so far is written to
@@ -13,7 +18,10 @@ is part of the recipe. The default output is rlcourse/experts/, the files lesson
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
+import shutil
 import time
 from pathlib import Path
 
@@ -22,23 +30,34 @@ import numpy as np
 import torch
 
 import rlcourse
-from rlcourse.algos import ppo
+from rlcourse.algos import ddpg, ppo
 from rlcourse.paths import REPO_ROOT
 
 # Ant's 105-value observation includes 78 contact forces that are almost always 0; without
 # them it has 27 values and trains faster (the issue's prototype: about 870 after 1.2M steps).
 ENV_KWARGS = {"Ant-v5": {"include_cfrc_ext_in_observation": False}}
-CONFIG = ppo.PPOConfig(num_envs=8, num_steps=256, learning_rate=3e-4, update_epochs=10, num_minibatches=32,
+PPO_CONFIG = ppo.PPOConfig(num_envs=8, num_steps=256, learning_rate=3e-4, update_epochs=10, num_minibatches=32,
                        hidden_sizes=(64, 64))
+TD3_CONFIG = ddpg.DDPGConfig(hidden_sizes=(128, 128), learning_starts=10_000, eval_every_steps=10_000,
+                             eval_episodes=10)
 EVAL_SEED = 10_000
+
+
+def copy_atomically(source: Path, target: Path) -> None:
+    """Copy a file so that ``target`` is always either the old file or the whole new one."""
+    partial = target.with_name(target.name + ".partial")
+    shutil.copyfile(source, partial)
+    os.replace(partial, target)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("env_id", help="a Gymnasium MuJoCo env id, e.g. Hopper-v5")
+    parser.add_argument("--algo", choices=("ppo", "td3"), default="ppo")
     parser.add_argument("--minutes", type=float, default=15.0, help="wall time of training")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--eval-every", type=float, default=60.0, help="seconds of training between evaluations")
+    parser.add_argument("--eval-every", type=float, default=60.0,
+                        help="PPO: seconds of training between evaluations (TD3 evaluates every 10k env steps)")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--output", type=Path, default=REPO_ROOT / "rlcourse" / "experts")
     parser.add_argument("--torch-threads", type=int, default=1)
@@ -63,22 +82,41 @@ def main(argv: list[str] | None = None) -> int:
             return
         last_eval[0] = elapsed
         result = rlcourse.evaluate(eval_env, agent.policy, episodes=args.eval_episodes, seed=EVAL_SEED)
-        print(f"{elapsed / 60:5.1f} min, {history.env_steps[-1]:>9,} steps: return {result.mean_return:8.1f} "
-              f"+- {result.std_return:6.1f} (training {history.mean_return[-1]:8.1f})", flush=True)
-        if result.mean_return > best["mean_return"]:
-            ppo.save_agent(agent, expert_path)
-            best.update(mean_return=result.mean_return, std_return=result.std_return,
-                        episodes=args.eval_episodes, eval_seed=EVAL_SEED, env_steps=history.env_steps[-1],
-                        minutes=round(elapsed / 60, 2))
+        keep_if_best(result.mean_return, result.std_return, history.env_steps[-1],
+                     lambda: ppo.save_agent(agent, expert_path))
 
-    ppo.train(lambda: gym.make(args.env_id, **env_kwargs), CONFIG, seed=args.seed, total_steps=10**10,
-              max_seconds=args.minutes * 60, callback=evaluate_and_keep_best, description=args.env_id)
+    def keep_if_best(mean_return: float, std_return: float, env_steps: int, save) -> None:
+        elapsed = time.perf_counter() - start
+        print(f"{elapsed / 60:5.1f} min, {env_steps:>9,} steps: return {mean_return:8.1f} +- {std_return:6.1f}",
+              flush=True)
+        if mean_return > best["mean_return"]:
+            save()
+            best.update(mean_return=mean_return, std_return=std_return, episodes=args.eval_episodes,
+                        eval_seed=EVAL_SEED, env_steps=env_steps, minutes=round(elapsed / 60, 2))
+
+    make_env = lambda: gym.make(args.env_id, **env_kwargs)  # noqa: E731
+    if args.algo == "ppo":
+        config = PPO_CONFIG
+        ppo.train(make_env, config, seed=args.seed, total_steps=10**10, max_seconds=args.minutes * 60,
+                  callback=evaluate_and_keep_best, description=args.env_id)
+    else:
+        config = dataclasses.replace(TD3_CONFIG, eval_episodes=args.eval_episodes, eval_seed=EVAL_SEED)
+
+        def on_evaluation(history: ddpg.History) -> None:
+            result = history.evaluations[-1]
+            checkpoint = history.checkpoints[-1]
+            keep_if_best(result.mean_return, result.std_return, history.eval_steps[-1],
+                         lambda: copy_atomically(Path(checkpoint), expert_path))
+
+        ddpg.train(make_env, config, seed=args.seed, max_seconds=args.minutes * 60, on_evaluation=on_evaluation,
+                   checkpoint_dir=REPO_ROOT / "runs" / "experts_td3" / f"{args.env_id}_seed{args.seed}",
+                   description=args.env_id)
     summary_path = args.output / "experts.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    summary[args.env_id] = dict(best, env_kwargs=env_kwargs, seed=args.seed, train_minutes=args.minutes,
-                                config=str(CONFIG),
-                                command=f"python scripts/train_experts.py {args.env_id} --minutes {args.minutes} "
-                                        f"--seed {args.seed}")
+    summary[args.env_id] = dict(best, algo=args.algo, env_kwargs=env_kwargs, seed=args.seed,
+                                train_minutes=args.minutes, config=str(config),
+                                command=f"python scripts/train_experts.py {args.env_id} --algo {args.algo} "
+                                        f"--minutes {args.minutes} --seed {args.seed}")
     summary_path.write_text(json.dumps(summary, indent=2, default=float) + "\n")
     print(f"best: {best['mean_return']:.1f} -> {expert_path}")
     return 0

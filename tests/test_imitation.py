@@ -6,7 +6,7 @@ import pytest
 import torch
 
 import rlcourse
-from rlcourse.algos import imitation, ppo
+from rlcourse.algos import ddpg, imitation, ppo
 
 
 def pendulum_expert(observation: np.ndarray) -> np.ndarray:
@@ -36,6 +36,24 @@ def test_collect_trajectories_gives_whole_episodes_up_to_the_budget_with_clipped
         imitation.collect_trajectories(env, wild, 0, 10)
 
 
+def test_trajectories_record_the_forward_reward_and_repeat_with_the_seed():
+    env = gym.make("Hopper-v5")
+    policy = lambda o: np.full(3, 0.3)  # noqa: E731
+    first = imitation.collect_trajectories(env, policy, 300, 1000, seed=4)
+    again = imitation.collect_trajectories(env, policy, 300, 1000, seed=4)
+    assert rlcourse.exercises._difference(first, again, 0.0, 0.0) is None  # field by field, bit for bit
+    trajectory = first[0]
+    assert trajectory.forward_rewards.shape == trajectory.rewards.shape
+    # Hopper's reward is forward + survive - control: survive is 1 per step while it stands, 0 once it fell
+    control = 1e-3 * np.sum(trajectory.actions ** 2, axis=1)
+    survive = np.ones(len(trajectory))
+    survive[-1] = 0.0 if trajectory.terminated else 1.0
+    np.testing.assert_allclose(trajectory.rewards, trajectory.forward_rewards + survive - control, atol=1e-6)
+    evaluation = imitation.evaluate_policy(env, policy, 2, 1000, seed=4)
+    np.testing.assert_array_equal(evaluation[0].rewards, first[0].rewards)  # episode i starts from seed + i
+    assert evaluation[1].rewards[0] != first[0].rewards[0]
+
+
 def test_replay_buffer_aggregates_and_samples():
     buffer = imitation.ReplayBuffer()
     with pytest.raises(ValueError, match="empty"):
@@ -49,6 +67,20 @@ def test_replay_buffer_aggregates_and_samples():
     assert 0.5 < obs.mean() < 0.75  # 5 of 8 are ones
     with pytest.raises(ValueError, match="3 observations but 2 actions"):
         buffer.add(np.zeros((3, 2)), np.zeros((2, 1)))
+
+
+def test_relabel_and_aggregate_keeps_the_states_and_takes_the_experts_actions():
+    env = gym.make("InvertedPendulum-v5")
+    wild = lambda o: np.array([3.0])  # noqa: E731
+    visited = imitation.collect_trajectories(env, wild, 20, 1000, seed=0)
+    buffer = imitation.ReplayBuffer()
+    buffer.add(np.zeros((5, 4)), np.zeros((5, 1)))
+    grown = imitation.relabel_and_aggregate(buffer, visited, pendulum_expert, env.action_space)
+    states = np.concatenate([t.observations for t in visited])
+    assert grown is buffer and len(buffer) == 5 + len(states)
+    np.testing.assert_array_equal(buffer.observations[5:], states)
+    np.testing.assert_allclose(buffer.actions[5:], np.clip(pendulum_expert(states), -3.0, 3.0), rtol=1e-6)
+    assert not np.allclose(buffer.actions[5:], 3.0)  # the learner's own actions are gone
 
 
 def test_bc_update_fits_a_linear_expert():
@@ -96,15 +128,53 @@ def test_load_expert_says_what_is_wrong(tmp_path):
     broken.write_bytes(path.read_bytes()[:500])
     with pytest.raises(rlcourse.CheckpointError):
         imitation.load_expert(broken, env)
+    stranger = rlcourse.save_checkpoint(torch.nn.Linear(4, 1), tmp_path / "linear.pt")
+    with pytest.raises(rlcourse.CheckpointError, match="neither a PPO agent nor a TD3 actor"):
+        imitation.load_expert(stranger, env)
+
+
+def test_load_expert_reads_a_td3_actor(tmp_path):
+    env = gym.make("InvertedPendulum-v5")
+    actor = ddpg.Actor(4, env.action_space.low, env.action_space.high, hidden_sizes=(32, 32),
+                       normalize_observations=True)
+    actor.obs_rms.update(np.random.default_rng(0).normal(size=(50, 4)))
+    path = rlcourse.save_checkpoint(actor, tmp_path / "td3_actor.pt")
+    loaded = imitation.load_expert(path, env)
+    probe = np.random.default_rng(1).normal(size=(3, 4)).astype(np.float32)
+    np.testing.assert_array_equal(loaded.policy(probe), actor.policy(probe))
+    with pytest.raises(ValueError, match="size 4"):
+        imitation.load_expert(path, gym.make("Hopper-v5"))
 
 
 def test_dagger_aggregates_and_evaluates_each_iteration():
     env = gym.make("InvertedPendulum-v5")
     config = imitation.ImitationConfig(expert_steps=200, train_steps_per_iteration=50, dagger_iterations=2,
-                                       dagger_steps=100, episode_length=200, eval_steps=200)
-    policy, history = imitation.run_dagger(env, pendulum_expert, config, seed=0)
-    assert len(history.mean_return) == 3
+                                       dagger_steps=100, episode_length=200, eval_episodes=2)
+    policy, history = imitation.run_dagger(env, pendulum_expert, config, seed=0, progress=False)
+    assert len(history.mean_return) == len(history.forward_return) == 3
     assert history.dataset_size[0] >= 200
     assert all(b - a >= 100 for a, b in zip(history.dataset_size, history.dataset_size[1:]))
-    _, bc_only = imitation.run_dagger(env, pendulum_expert, config, seed=0, dagger=False)
+    _, bc_only = imitation.run_dagger(env, pendulum_expert, config, seed=0, dagger=False, progress=False)
     assert len(bc_only.mean_return) == 1 and bc_only.mean_return[0] == history.mean_return[0]
+
+
+def test_run_dagger_uses_the_learners_functions():
+    env = gym.make("InvertedPendulum-v5")
+    calls = {"collect": 0, "sample": 0, "update": 0, "aggregate": 0}
+
+    def counting(name, function):
+        def run(*args, **kwargs):
+            calls[name] += 1
+            return function(*args, **kwargs)
+        return run
+
+    functions = imitation.ImitationFunctions(
+        collect_trajectories=counting("collect", imitation.collect_trajectories),
+        sample=counting("sample", imitation.ReplayBuffer.sample),
+        bc_update=counting("update", imitation.bc_update),
+        relabel_and_aggregate=counting("aggregate", imitation.relabel_and_aggregate))
+    config = imitation.ImitationConfig(expert_steps=100, train_steps_per_iteration=7, dagger_iterations=2,
+                                       dagger_steps=50, episode_length=100, eval_episodes=1)
+    imitation.run_dagger(env, pendulum_expert, config, seed=0, functions=functions, progress=False)
+    assert calls == {"collect": 1 + 2, "sample": 3 * 7, "update": 3 * 7, "aggregate": 2}
+

@@ -39,6 +39,31 @@ def test_a_rollout_is_saved_as_an_rrd_file_with_poses_and_scalars(tmp_path):
             assert entity in listing
 
 
+def test_copies_side_by_side_share_one_recording(tmp_path):
+    import shutil
+    import subprocess
+
+    model = mujoco.MjModel.from_xml_string(PENDULUM_XML)
+    recorder = RerunRecorder(model, "race", roots=("world/a", "world/b"), spacing=(0.0, 2.0, 0.0))
+    for root, steps in (("world/a", 50), ("world/b", 30)):  # episodes of different lengths
+        data = mujoco.MjData(model)
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+            recorder.add_step(data, root=root, angle=data.qpos[0])
+    assert len(recorder) == 80
+    path = recorder.save(tmp_path / "race.rrd")
+    rerun = shutil.which("rerun")
+    if rerun:
+        listing = subprocess.run([rerun, "rrd", "print", str(path)], capture_output=True, text=True, timeout=60).stdout
+        for entity in ("/world/a/pole/bob", "/world/b/pole/bob", "/plots/a/angle", "/plots/b/angle"):
+            assert entity in listing
+        assert "with 50 rows" in listing and "with 30 rows" in listing
+    with pytest.raises(ValueError, match="unknown root"):
+        recorder.add_step(mujoco.MjData(model), root="world/c")
+    with pytest.raises(ValueError, match="share their first part"):
+        RerunRecorder(model, "bad", roots=("world/a", "other/b"))
+
+
 def test_saving_an_empty_recording_is_a_clear_error(tmp_path):
     model = mujoco.MjModel.from_xml_string(PENDULUM_XML)
     with pytest.raises(ValueError, match="no steps recorded"):

@@ -2,12 +2,14 @@
 
 The pieces, in the order lesson 05 builds them:
 
-- :func:`load_expert`: a trained PPO agent (``rlcourse.algos.ppo``) as the expert, checked
-  against the env it is meant for;
+- :func:`load_expert`: a trained agent as the expert (a PPO agent of ``rlcourse.algos.ppo`` or
+  a TD3 actor of ``rlcourse.algos.ddpg``), checked against the env it is meant for;
 - :func:`collect_trajectories`: run a policy until a step budget is used up, whole episodes;
 - :class:`ReplayBuffer`: the aggregated (observation, action) pairs, and a random batch of them;
 - :class:`MLPPolicy` and :func:`bc_update`: regression of the expert's actions;
-- :func:`relabel`: the expert's actions for the states the learner visited (DAgger's step);
+- :func:`relabel` and :func:`relabel_and_aggregate`: the expert's actions for the states the
+  learner visited, added to the buffer (DAgger's step);
+- :class:`ImitationFunctions`: those pieces, swappable for a learner's own;
 - :func:`run_dagger`: behaviour cloning, then DAgger iterations, with an evaluation after each.
 """
 
@@ -16,32 +18,51 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
 
-from rlcourse.algos import ppo
-from rlcourse.checkpoints import CheckpointError
+from rlcourse.algos import ddpg, ppo
+from rlcourse.checkpoints import CheckpointError, load_checkpoint
+from rlcourse.progress import progress_bar
 
 
 # ---- the expert ----------------------------------------------------------------------------
-def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent:
-    """The PPO agent saved at ``path`` (weights and observation statistics, no pickle), checked against ``env``.
+class Expert(Protocol):
+    """What DAgger needs of an expert: ``policy(observation (D,) or (N, D)) -> action (A,) or (N, A)``."""
+
+    def policy(self, observation: np.ndarray) -> np.ndarray: ...
+
+
+def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent | ddpg.Actor:
+    """The expert saved at ``path`` (weights and observation statistics, no pickle), checked against ``env``.
+
+    Two kinds of file are read, told apart by their weights' names: a PPO agent
+    (``ppo.save_agent``; the mean of its Gaussian policy acts) and a TD3 actor (a checkpoint
+    of ``ddpg.train``). Either way ``expert.policy(observation)`` gives the expert's action.
 
     Raises:
         FileNotFoundError: no file at ``path`` (with what to do about it).
         CheckpointError: the file is damaged, or not an agent's.
-        ValueError: the agent was trained for another observation or action size than ``env``'s.
+        ValueError: the expert was trained for another observation or action size than ``env``'s.
     """
     if not os.path.exists(path):
         raise FileNotFoundError(f"no expert at {path}: train one with scripts/train_experts.py, "
                                 f"or check the path")
+    state = load_checkpoint(path)
     try:
-        expert = ppo.load_agent(path)
+        if any(key.startswith("actor_mean.") for key in state):
+            expert = ppo.load_agent(path)
+        elif "net.0.weight" in state:
+            expert = ddpg.load_actor(path)
+        else:
+            raise CheckpointError(f"{path} holds neither a PPO agent nor a TD3 actor "
+                                  f"(its first weights: {sorted(state)[:3]})")
     except KeyError as error:
-        raise CheckpointError(f"{path} is not a PPO agent's file (no {error} in it)") from error
+        raise CheckpointError(f"{path} is not a whole agent's file (no {error} in it)") from error
     expected_obs = int(np.prod(env.observation_space.shape))
     got_obs = int(expert.obs_rms.mean.shape[0])
     if got_obs != expected_obs:
@@ -59,12 +80,16 @@ def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent:
 class Trajectory:
     """One episode: observations (T, D) the actions were chosen from, actions (T, A), rewards (T,).
 
+    ``forward_rewards`` (T,): the part of each reward that pays for moving forward
+    (``info["reward_forward"]`` of Gymnasium's locomotion envs, 0 where an env has none): the
+    rest is mostly the bonus for staying alive, which a policy that stands still earns too.
     ``terminated``: the episode ended by the env's own rule (a fall), not by the time limit.
     """
 
     observations: np.ndarray
     actions: np.ndarray
     rewards: np.ndarray
+    forward_rewards: np.ndarray
     terminated: bool
 
     def __len__(self) -> int:
@@ -74,46 +99,67 @@ class Trajectory:
     def episode_return(self) -> float:
         return float(self.rewards.sum())
 
+    @property
+    def forward_return(self) -> float:
+        return float(self.forward_rewards.sum())
+
+
+def run_episode(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], max_episode_steps: int,
+                seed: int | None = None) -> Trajectory:
+    """One episode of ``policy`` from ``env.reset(seed=seed)``, at most ``max_episode_steps`` steps.
+
+    Actions are clipped to the action space before they are stored and stepped (the label an
+    expert gives is the action the env carries out).
+    """
+    low, high = env.action_space.low, env.action_space.high
+    observation, _ = env.reset(seed=seed)
+    observations, actions, rewards, forward = [], [], [], []
+    terminated = False
+    for _ in range(max_episode_steps):
+        action = np.clip(policy(observation), low, high)
+        observations.append(observation)
+        actions.append(action)
+        observation, reward, terminated, truncated, info = env.step(action)
+        rewards.append(reward)
+        forward.append(info.get("reward_forward", 0.0))
+        if terminated or truncated:
+            break
+    return Trajectory(np.asarray(observations, dtype=np.float32), np.asarray(actions, dtype=np.float32),
+                      np.asarray(rewards, dtype=np.float64), np.asarray(forward, dtype=np.float64), bool(terminated))
+
+
+def evaluate_policy(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], episodes: int,
+                    max_episode_steps: int, seed: int) -> list[Trajectory]:
+    """``episodes`` episodes from seeds ``seed, seed + 1, ...``: the same starts for every policy evaluated."""
+    return [run_episode(env, policy, max_episode_steps, seed=seed + i) for i in range(episodes)]
+
 
 def collect_trajectories(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], min_steps: int,
                          max_episode_steps: int, seed: int | None = None) -> list[Trajectory]:
     """Whole episodes of ``policy`` in ``env`` until at least ``min_steps`` steps are collected in all.
 
     Each episode lasts until the env ends it or ``max_episode_steps`` steps, whichever comes
-    first. The first reset uses ``seed``; later ones continue the env's generator. Actions are
-    clipped to the action space before they are stored and stepped (the label an expert gives
-    is the action the env carries out).
+    first. The first reset uses ``seed``; later ones continue the env's generator (``seed=None``).
+    Actions are clipped to the action space before they are stored and stepped.
     """
     if min_steps < 1 or max_episode_steps < 1:
         raise ValueError(f"min_steps and max_episode_steps must be at least 1, got {min_steps}, {max_episode_steps}")
-    low, high = env.action_space.low, env.action_space.high
     trajectories, steps = [], 0
-    observation, _ = env.reset(seed=seed)
     while steps < min_steps:
-        observations, actions, rewards = [], [], []
-        terminated = False
-        for _ in range(max_episode_steps):
-            action = np.clip(policy(observation), low, high)
-            observations.append(observation)
-            actions.append(action)
-            observation, reward, terminated, truncated, _ = env.step(action)
-            rewards.append(reward)
-            if terminated or truncated:
-                break
-        trajectories.append(Trajectory(np.asarray(observations, dtype=np.float32),
-                                       np.asarray(actions, dtype=np.float32),
-                                       np.asarray(rewards, dtype=np.float64), bool(terminated)))
-        steps += len(rewards)
-        observation, _ = env.reset()
+        trajectories.append(run_episode(env, policy, max_episode_steps, seed=seed if not trajectories else None))
+        steps += len(trajectories[-1])
     return trajectories
 
 
+@dataclass
 class ReplayBuffer:
-    """Every (observation, action) pair added so far, aggregated: DAgger's growing dataset."""
+    """Every (observation, action) pair added so far, aggregated: DAgger's growing dataset.
 
-    def __init__(self):
-        self.observations = np.zeros((0, 0), dtype=np.float32)
-        self.actions = np.zeros((0, 0), dtype=np.float32)
+    ``observations`` (N, D) and ``actions`` (N, A), float32; empty (shape (0, 0)) until the first :meth:`add`.
+    """
+
+    observations: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.float32))
+    actions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.float32))
 
     def __len__(self) -> int:
         return len(self.observations)
@@ -197,6 +243,36 @@ def relabel(observations: np.ndarray, expert: Callable[[np.ndarray], np.ndarray]
     return np.clip(expert(np.asarray(observations)), action_space.low, action_space.high).astype(np.float32)
 
 
+def relabel_and_aggregate(buffer: ReplayBuffer, trajectories: list[Trajectory],
+                           expert: Callable[[np.ndarray], np.ndarray], action_space: gym.spaces.Box) -> ReplayBuffer:
+    """DAgger's step: every state of ``trajectories`` (the learner's), labelled with the expert's action, added to ``buffer``.
+
+    The learner's own actions are thrown away: only the states it reached are kept. Returns
+    ``buffer`` (grown by the number of steps in ``trajectories``).
+    """
+    states = np.concatenate([t.observations for t in trajectories])
+    buffer.add(states, relabel(states, expert, action_space))
+    return buffer
+
+
+@dataclass
+class ImitationFunctions:
+    """The pieces of BC and DAgger a lesson's learner writes; :func:`run_dagger` uses these.
+
+    Each defaults to this module's reference, so ``ImitationFunctions(bc_update=my_update)``
+    swaps in one piece of a learner's own.
+    """
+
+    collect_trajectories: Callable = collect_trajectories
+    """(env, policy, min_steps, max_episode_steps, seed) -> list[Trajectory]"""
+    sample: Callable = ReplayBuffer.sample
+    """(buffer, batch_size, rng) -> (observations (B, D), actions (B, A))"""
+    bc_update: Callable = bc_update
+    """(policy, optimizer, observations, actions) -> loss"""
+    relabel_and_aggregate: Callable = relabel_and_aggregate
+    """(buffer, trajectories, expert, action_space) -> buffer"""
+
+
 # ---- the whole loop -------------------------------------------------------------------------------
 @dataclass
 class ImitationConfig:
@@ -213,17 +289,17 @@ class ImitationConfig:
     hidden_sizes: tuple[int, ...] = (64, 64)
     """the learner's MLP (n_layers = 2, size = 64)"""
     normalize_inputs: bool = False
-    """standardise the learner's inputs with the expert data's mean and std"""
+    """standardise the learner's inputs with the first expert data's mean and std (kept for every iteration)"""
     dagger_iterations: int = 10
     """DAgger iterations after behaviour cloning (n_iter - 1)"""
     dagger_steps: int = 1000
     """learner steps relabelled and aggregated per iteration (batch_size in CS285)"""
     episode_length: int = 1000
     """the most steps of one episode, for data and evaluation (ep_len)"""
-    eval_steps: int = 5000
-    """steps of whole episodes per evaluation (eval_batch_size): about 5 episodes of 1000"""
+    eval_episodes: int = 10
+    """episodes per evaluation (CS285 counts steps instead, eval_batch_size = 5000: about 5 episodes)"""
     eval_seed: int = 10_000
-    """every evaluation starts from this seed: the same episodes' starts, comparable percentages"""
+    """evaluation episode i starts from seed eval_seed + i: the same starts every time, comparable percentages"""
 
 
 @dataclass
@@ -232,17 +308,38 @@ class ImitationHistory:
 
     mean_return: list[float] = field(default_factory=list)
     std_return: list[float] = field(default_factory=list)
+    forward_return: list[float] = field(default_factory=list)
+    """mean of the episodes' forward-progress reward (see :class:`Trajectory`)"""
     dataset_size: list[int] = field(default_factory=list)
     final_loss: list[float] = field(default_factory=list)
+    """the last gradient step's loss of each iteration"""
 
 
 def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config: ImitationConfig | None = None,
-               seed: int = 0, dagger: bool = True) -> tuple[MLPPolicy, ImitationHistory]:
+               seed: int = 0, dagger: bool = True, expert_data: list[Trajectory] | None = None,
+               functions: ImitationFunctions = ImitationFunctions(), progress: bool = True,
+               description: str = "DAgger") -> tuple[MLPPolicy, ImitationHistory]:
     """Behaviour cloning on expert data, then (``dagger=True``) DAgger's iterations; evaluate after each.
 
-    Each iteration rolls out the current learner for ``dagger_steps`` steps, relabels those
-    states with the expert's actions, adds them to the buffer and continues training the same
-    network (retraining from scratch each time did worse in the prototype).
+    Iteration 0 trains on the expert data alone (behaviour cloning). Each later iteration rolls
+    out the current learner for ``dagger_steps`` steps, relabels those states with the expert's
+    actions, adds them to the buffer and continues training the same network (retraining from
+    scratch each time did worse in the issue's prototype). After every iteration the learner
+    flies ``eval_episodes`` episodes from ``eval_seed`` on.
+
+    Args:
+        env: the env, for data, DAgger's rollouts and the evaluations.
+        expert: the expert's policy, ``observation (N, D) -> action (N, A)`` (``expert.policy``).
+        config: the settings (CS285's when None).
+        seed: seeds the network, the batches and (if ``expert_data`` is None) the expert's rollouts.
+        dagger: False: behaviour cloning only (one iteration).
+        expert_data: the expert's trajectories to start from (collected here, ``config.expert_steps``
+            of them, when None); pass the same data to compare BC and DAgger fairly.
+        functions: the collecting, sampling, BC update and relabelling (a learner's own, say).
+        progress: show a progress bar over the iterations with the latest return.
+
+    Returns:
+        The learner and its :class:`ImitationHistory`.
     """
     config = config or ImitationConfig()
     rng = np.random.default_rng(seed)
@@ -252,24 +349,34 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     buffer = ReplayBuffer()
     history = ImitationHistory()
-    expert_data = collect_trajectories(env, expert, config.expert_steps, config.episode_length, seed=seed)
+    if expert_data is None:
+        expert_data = functions.collect_trajectories(env, expert, config.expert_steps, config.episode_length, seed)
     buffer.add(np.concatenate([t.observations for t in expert_data]), np.concatenate([t.actions for t in expert_data]))
     if config.normalize_inputs:
         policy.fit_normalization(buffer.observations)
 
-    for iteration in range(config.dagger_iterations + 1 if dagger else 1):
-        if iteration > 0:
-            visited = collect_trajectories(env, policy.policy, config.dagger_steps, config.episode_length)
-            states = np.concatenate([t.observations for t in visited])
-            buffer.add(states, relabel(states, expert, env.action_space))
-        loss = float("nan")
-        for _ in range(config.train_steps_per_iteration):
-            loss = bc_update(policy, optimizer, *buffer.sample(config.batch_size, rng))
-        evaluation = collect_trajectories(env, policy.policy, config.eval_steps, config.episode_length,
-                                          seed=config.eval_seed)
-        returns = [t.episode_return for t in evaluation]
-        history.mean_return.append(float(np.mean(returns)))
-        history.std_return.append(float(np.std(returns)))
-        history.dataset_size.append(len(buffer))
-        history.final_loss.append(loss)
+    iterations = config.dagger_iterations + 1 if dagger else 1
+    bar = progress_bar(iterations, description, unit="iteration") if progress else None
+    try:
+        for iteration in range(iterations):
+            if iteration > 0:
+                visited = functions.collect_trajectories(env, policy.policy, config.dagger_steps,
+                                                         config.episode_length, None)
+                buffer = functions.relabel_and_aggregate(buffer, visited, expert, env.action_space)
+            loss = float("nan")
+            for _ in range(config.train_steps_per_iteration):
+                loss = functions.bc_update(policy, optimizer, *functions.sample(buffer, config.batch_size, rng))
+            evaluation = evaluate_policy(env, policy.policy, config.eval_episodes, config.episode_length,
+                                         config.eval_seed)
+            history.mean_return.append(float(np.mean([t.episode_return for t in evaluation])))
+            history.std_return.append(float(np.std([t.episode_return for t in evaluation])))
+            history.forward_return.append(float(np.mean([t.forward_return for t in evaluation])))
+            history.dataset_size.append(len(buffer))
+            history.final_loss.append(loss)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(ret=f"{history.mean_return[-1]:.0f}", data=len(buffer))
+    finally:
+        if bar is not None:
+            bar.close()
     return policy, history
