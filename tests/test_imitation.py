@@ -178,3 +178,19 @@ def test_run_dagger_uses_the_learners_functions():
     imitation.run_dagger(env, pendulum_expert, config, seed=0, functions=functions, progress=False)
     assert calls == {"collect": 1 + 2, "sample": 3 * 7, "update": 3 * 7, "aggregate": 2}
 
+
+
+def test_every_shipped_expert_loads_for_its_env():
+    import json
+
+    from rlcourse.paths import REPO_ROOT
+
+    experts_dir = REPO_ROOT / "rlcourse" / "experts"
+    summary = json.loads((experts_dir / "experts.json").read_text())
+    assert {"Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5"} <= set(summary)
+    for env_id, record in summary.items():
+        env = gym.make(env_id, **record["env_kwargs"])
+        expert = imitation.load_expert(experts_dir / f"{env_id}.pt", env)
+        observation, _ = env.reset(seed=0)
+        action = expert.policy(observation)
+        assert action.shape == env.action_space.shape and env.action_space.contains(action.astype(np.float32))

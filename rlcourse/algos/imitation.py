@@ -331,7 +331,8 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
         env: the env, for data, DAgger's rollouts and the evaluations.
         expert: the expert's policy, ``observation (N, D) -> action (N, A)`` (``expert.policy``).
         config: the settings (CS285's when None).
-        seed: seeds the network, the batches and (if ``expert_data`` is None) the expert's rollouts.
+        seed: seeds the network, the batches, the starts of DAgger's rollouts and (if ``expert_data`` is
+            None) the expert's rollouts.
         dagger: False: behaviour cloning only (one iteration).
         expert_data: the expert's trajectories to start from (collected here, ``config.expert_steps``
             of them, when None); pass the same data to compare BC and DAgger fairly.
@@ -360,8 +361,10 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
     try:
         for iteration in range(iterations):
             if iteration > 0:
+                # a fresh seed per iteration: after the evaluation's seeded resets the env's own stream
+                # would start every iteration's rollouts from the same states
                 visited = functions.collect_trajectories(env, policy.policy, config.dagger_steps,
-                                                         config.episode_length, None)
+                                                         config.episode_length, int(rng.integers(2**31)))
                 buffer = functions.relabel_and_aggregate(buffer, visited, expert, env.action_space)
             loss = float("nan")
             for _ in range(config.train_steps_per_iteration):
