@@ -18,7 +18,6 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -31,12 +30,6 @@ from rlcourse.progress import progress_bar
 
 
 # ---- the expert ----------------------------------------------------------------------------
-class Expert(Protocol):
-    """What DAgger needs of an expert: ``policy(observation (D,) or (N, D)) -> action (A,) or (N, A)``."""
-
-    def policy(self, observation: np.ndarray) -> np.ndarray: ...
-
-
 def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent | ddpg.Actor:
     """The expert saved at ``path`` (weights and observation statistics, no pickle), checked against ``env``.
 
