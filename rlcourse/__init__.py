@@ -13,6 +13,9 @@ _choose_gl_backend()
 # kernel starts, not from a CDN: it works with no internet and stores nothing in the notebook.
 _os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
 
+from rlcourse.mujoco_log import MujocoWarning, route_mujoco_warnings as _route_mujoco_warnings  # noqa: E402,F401
+
+_route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the learner's folder: MuJoCo's warnings become Python warnings
 import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)
 from rlcourse.budgets import budget, is_quick, seed_everything, training_seed  # noqa: E402
 from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
