@@ -1,8 +1,8 @@
 """Train lesson 05's MuJoCo locomotion experts with the course's PPO or TD3 and keep the best of each.
 
     python scripts/train_experts.py Hopper-v5 --minutes 15 --seed 0
-    python scripts/train_experts.py HalfCheetah-v5 --algo td3 --minutes 30 --seed 0
-    python scripts/train_experts.py Ant-v5 --algo td3 --minutes 75 --seed 0 --output runs/experts
+    python scripts/train_experts.py HalfCheetah-v5 --algo td3 --minutes 35 --seed 0
+    python scripts/train_experts.py Ant-v5 --algo td3 --minutes 80 --seed 0 --output runs/experts
 
 PPO (lesson 03's, 8 envs) is quick per step and enough for Hopper and Walker2d; TD3 (lesson
 02's, one env, one update per step) is slow per step but learns HalfCheetah and Ant from far
@@ -20,8 +20,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import shutil
 import time
 from pathlib import Path
 
@@ -31,6 +29,7 @@ import torch
 
 import rlcourse
 from rlcourse.algos import ddpg, ppo
+from rlcourse.checkpoints import atomic_write_bytes
 from rlcourse.paths import REPO_ROOT
 
 # Ant's 105-value observation includes 78 contact forces that are almost always 0; without
@@ -41,13 +40,6 @@ PPO_CONFIG = ppo.PPOConfig(num_envs=8, num_steps=256, learning_rate=3e-4, update
 TD3_CONFIG = ddpg.DDPGConfig(hidden_sizes=(128, 128), learning_starts=10_000, eval_every_steps=10_000,
                              eval_episodes=10)
 EVAL_SEED = 10_000
-
-
-def copy_atomically(source: Path, target: Path) -> None:
-    """Copy a file so that ``target`` is always either the old file or the whole new one."""
-    partial = target.with_name(target.name + ".partial")
-    shutil.copyfile(source, partial)
-    os.replace(partial, target)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             result = history.evaluations[-1]
             checkpoint = history.checkpoints[-1]
             keep_if_best(result.mean_return, result.std_return, history.eval_steps[-1],
-                         lambda: copy_atomically(Path(checkpoint), expert_path))
+                         lambda: atomic_write_bytes(expert_path, Path(checkpoint).read_bytes()))
 
         ddpg.train(make_env, config, seed=args.seed, max_seconds=args.minutes * 60, on_evaluation=on_evaluation,
                    checkpoint_dir=REPO_ROOT / "runs" / "experts_td3" / f"{args.env_id}_seed{args.seed}",
