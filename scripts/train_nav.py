@@ -35,7 +35,8 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=500)
     parser.add_argument("--init-from", help="an agent.pt to continue training (curriculum)")
     parser.add_argument("--env", default="{}", help="JSON of DiffDriveNavEnv keyword arguments")
-    parser.add_argument("--config", default="{}", help="JSON of PPOConfig fields")
+    parser.add_argument("--config", default='{"num_envs": 64, "num_steps": 64, "num_minibatches": 8}',
+                        help="JSON of PPOConfig fields (default: the lesson's; the rest are PPOConfig's defaults)")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
 

@@ -13,7 +13,9 @@ from rlcourse.envs.diff_drive_nav import (
     DiffDriveNavVectorEnv,
     Layout,
     capsule_clearance,
+    free_distance_ahead,
     navigation_reward,
+    speed_limit,
     wheel_speeds,
 )
 
@@ -125,7 +127,7 @@ def test_turning_in_place_turns_counter_clockwise_without_driving_away():
 
 
 def test_a_collision_ends_the_episode_with_the_penalty():
-    env = DiffDriveNavEnv(collision_reward=-7.0)
+    env = DiffDriveNavEnv(collision_reward=-7.0, slowdown_distance=0.0)  # no speed limiter to stop it
     env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.8, 0.0, 0.0)})})
     for step in range(40):
         obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
@@ -137,8 +139,64 @@ def test_a_collision_ends_the_episode_with_the_penalty():
     assert obs[0] * 4.0 < ROBOT_RADIUS + 0.05  # the ray straight ahead sees the post at the bumper
 
 
-def test_the_robot_stops_at_the_arena_wall_as_a_collision():
+def test_free_distance_ahead_counts_only_hits_in_the_bumpers_path():
+    ranges = np.full((3, RAYS), -1.0)  # -1: no hit
+    ranges[0, 0] = 1.0  # straight ahead: the bumper's front touches it after 1 m - radius
+    ranges[1, 9] = 0.3  # 90 degrees to the left, beside the path: does not count
+    ranges[1, 1] = 0.5  # 10 degrees: y = 0.087 m, inside the 0.17 m half-width of the path
+    ranges[2, 18] = 0.3  # straight behind: does not count
+    free = free_distance_ahead(ranges, lidar_range=4.0)
+    # looking 90 degrees to the left instead, the hit at 90 degrees is straight ahead
+    assert free_distance_ahead(ranges, lidar_range=4.0, turn=np.pi / 2)[1] == pytest.approx(0.3 - ROBOT_RADIUS)
+    y = 0.5 * np.sin(np.deg2rad(10))
+    np.testing.assert_allclose(free, [1.0 - ROBOT_RADIUS, 0.5 * np.cos(np.deg2rad(10)) - np.sqrt(ROBOT_RADIUS ** 2 - y ** 2),
+                                      4.0])
+
+
+def test_speed_limit_is_zero_near_full_far_and_linear_between():
+    np.testing.assert_allclose(speed_limit(np.array([0.0, 0.02, 0.16, 0.3, 2.0]), slowdown_distance=0.3,
+                                           stop_distance=0.02), [0.0, 0.0, 0.5, 1.0, 1.0])
+
+
+def test_the_limiter_looks_where_the_commanded_turn_points():
+    """A post close beside the robot is not in the way straight ahead, but it is in a hard turn toward it."""
     env = DiffDriveNavEnv()
+    env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.1, 0.5, 0.0)})})
+    sensordata = env.data.sensordata[None]
+    straight, left = env._wheel_commands(np.array([[1.0, 0.0], [1.0, 1.0]]), sensordata)
+    off = DiffDriveNavEnv(slowdown_distance=0.0)
+    off.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.1, 0.5, 0.0)})})
+    straight_off, left_off = off._wheel_commands(np.array([[1.0, 0.0], [1.0, 1.0]]), sensordata)
+    np.testing.assert_allclose(straight, straight_off)  # nothing ahead: full speed
+    assert np.mean(left) < np.mean(left_off) - 1.0  # turning toward the post: slower forward speed
+
+
+@pytest.mark.parametrize("slowdown_distance", [0.0, 0.3])
+def test_the_speed_limiter_stops_the_robot_before_a_post(slowdown_distance):
+    """Driving straight at a post: a collision without the limiter, a stop just short of it with it."""
+    env = DiffDriveNavEnv(slowdown_distance=slowdown_distance)
+    env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (1.5, 0.0, 0.0)})})
+    speeds, info = [], {}
+    for _ in range(80):
+        obs, _, terminated, _, info = env.step(np.array([1.0, 0.0]))
+        speeds.append(obs[SPEED])
+        if terminated:
+            break
+    if slowdown_distance == 0:
+        assert info["collision"]
+    else:  # full speed while the post is far, then slower and slower, and no contact
+        assert not info["collision"] and max(speeds) == pytest.approx(0.5, abs=0.05)
+        free = free_distance_ahead(env.lidar_ranges()[None], 4.0)[0]
+        assert speeds[-1] < 0.01 and 0.01 < free < 0.03  # it stops about STOP_DISTANCE (0.02 m) short
+        env.step(np.array([0.0, 1.0]))  # turning in place is still allowed
+        assert abs(env.robot_pose()[2]) > 0.05
+    for bad in (-1.0, 0.01):
+        with pytest.raises(ValueError, match="slowdown_distance"):
+            DiffDriveNavEnv(slowdown_distance=bad)
+
+
+def test_the_robot_stops_at_the_arena_wall_as_a_collision():
+    env = DiffDriveNavEnv(slowdown_distance=0.0)  # no speed limiter to stop it
     env.reset(options={"layout": empty_arena(robot_pose=(2.0, 0.0, 0.0), goal=(-2.0, 0.0))})
     for _ in range(40):
         *_, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
@@ -222,12 +280,13 @@ def test_works_in_a_sync_vector_env():
     envs.close()
 
 
-@pytest.mark.parametrize("level", ["default", "hard"])
-def test_the_batched_vector_env_matches_single_envs_step_for_step(level):
+@pytest.mark.parametrize("level, slowdown_distance", [("default", 0.0), ("hard", 0.0), ("hard", 0.3)])
+def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdown_distance):
     """Sub-env i of DiffDriveNavVectorEnv(seed=s) is DiffDriveNavEnv(seed=s + i), across autoresets too."""
     num_envs = 3
-    envs = DiffDriveNavVectorEnv(num_envs, nthread=2, level=level, max_episode_steps=60)
-    singles = [DiffDriveNavEnv(level=level, max_episode_steps=60) for _ in range(num_envs)]
+    kwargs = dict(level=level, max_episode_steps=60, slowdown_distance=slowdown_distance)
+    envs = DiffDriveNavVectorEnv(num_envs, nthread=2, **kwargs)
+    singles = [DiffDriveNavEnv(**kwargs) for _ in range(num_envs)]
     obs, _ = envs.reset(seed=20)
     expected = np.stack([env.reset(seed=20 + i)[0] for i, env in enumerate(singles)])
     np.testing.assert_array_equal(obs, expected)

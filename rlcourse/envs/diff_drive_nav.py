@@ -25,6 +25,8 @@ MODEL_PATH = Path(__file__).parent / "assets" / "diff_drive_nav.xml"
 ROBOT_RADIUS = 0.17  # m, the bumper's radius: the robot is 0.34 m wide
 ROBOT_WIDTH = 2 * ROBOT_RADIUS
 ARENA_HALF_SIZE = 3.0  # m, the inner faces of the arena walls are at x, y = +-3
+STOP_DISTANCE = 0.02  # m free ahead where the speed limiter stops forward motion (see speed_limit)
+TURN_LOOKAHEAD = 0.3  # s: the limiter also looks where the commanded turn points the robot this much later
 CONTROL_DT = 0.1  # s, one env step (10 Hz, as the lidar of a small robot)
 MAX_GOAL_DISTANCE = float(np.ceil(2 * np.sqrt(2) * ARENA_HALF_SIZE))  # m, more than the arena's diagonal
 MAX_SPEED_OBS = 2.0  # m/s, the observed forward speed is clipped to +- this (the robot drives at 0.5)
@@ -273,6 +275,43 @@ def navigation_reward(previous_goal_distance, goal_distance, collision, reached_
     return {name: float(value) if np.ndim(value) == 0 else value for name, value in terms.items()}
 
 
+def free_distance_ahead(ranges: np.ndarray, lidar_range: float, robot_radius: float = ROBOT_RADIUS,
+                        turn: np.ndarray | float = 0.0) -> np.ndarray:
+    """How far N robots can drive straight ahead before their bumper touches something the lidar sees.
+
+    Ray k points 360 k / R degrees counter-clockwise from straight ahead. A hit at range r on
+    a ray at angle a lies at (r cos a, r sin a) in the robot's frame; driving straight, the
+    bumper (a disc of ``robot_radius``) sweeps the strip |y| < radius and touches that point
+    after x - sqrt(radius^2 - y^2) metres. Hits beside or behind the strip do not count.
+
+    Args:
+        ranges: (N, R) the rangefinders' readings (m; -1 or more than ``lidar_range``: no hit).
+        lidar_range: the lidar's maximum range (m).
+        turn: (N,) or a float: the heading (rad, counter-clockwise) to look along instead of
+            straight ahead, as if the robot had already turned that far in place.
+
+    Returns:
+        (N,) metres, at least 0; ``lidar_range`` when nothing is in the way.
+    """
+    ranges = np.asarray(ranges, dtype=np.float64)
+    angles = 2 * np.pi * np.arange(ranges.shape[-1]) / ranges.shape[-1] - np.asarray(turn, dtype=np.float64)[..., None]
+    hit = (ranges >= 0) & (ranges <= lidar_range)
+    ahead, side = ranges * np.cos(angles), ranges * np.sin(angles)
+    in_path = hit & (ahead > 0) & (np.abs(side) < robot_radius)
+    travel = ahead - np.sqrt(np.maximum(robot_radius ** 2 - side ** 2, 0.0))
+    return np.clip(np.where(in_path, travel, lidar_range).min(axis=-1), 0.0, lidar_range)
+
+
+def speed_limit(free_distance: np.ndarray, slowdown_distance: float, stop_distance: float = STOP_DISTANCE) -> np.ndarray:
+    """The fraction (N,) of full forward speed allowed with ``free_distance`` (N,) metres free ahead.
+
+    0 within ``stop_distance``, 1 beyond ``slowdown_distance``, linear between: the robot
+    keeps a roughly constant time to contact as it closes in, as Nav2's collision monitor
+    does in its "approach" mode.
+    """
+    return np.clip((free_distance - stop_distance) / (slowdown_distance - stop_distance), 0.0, 1.0)
+
+
 def heading_from_quaternion(quat: np.ndarray) -> np.ndarray:
     """(..., 4) MuJoCo quaternions (w, x, y, z) -> (...) the yaw angle (rad) of the body's x axis."""
     w, x, y, z = np.moveaxis(np.asarray(quat), -1, 0)
@@ -334,6 +373,15 @@ class DiffDriveNavEnv(gym.Env):
     | 1   | angular velocity w, times `max_angular_speed`  | -1  | 1   | rad/s (counter-clockwise positive) |
 
     Actions outside [-1, 1] are clipped; an action of the wrong shape raises a `ValueError`.
+
+    A speed limiter sits between the action and the wheels, as the safety layer of a real
+    robot does (the "approach" mode of ROS 2 Nav2's collision monitor): the forward speed is
+    capped at `max_linear_speed` x `speed_limit(free distance ahead)`, full beyond
+    `slowdown_distance`, zero within `STOP_DISTANCE` (0.02 m), linear between. The free distance
+    ahead (`free_distance_ahead`) is how far the bumper can drive before it touches a lidar hit,
+    the smaller of straight ahead and along the heading that the commanded turn reaches in
+    `TURN_LOOKAHEAD` (0.3 s). Turning and reverse are not limited. `slowdown_distance=0`
+    switches it off.
     Reverse is slow by default (0.1 m/s against 0.5 m/s forward), as on a robot whose sensors
     and bumper face forward: with full-speed reverse allowed, PPO may learn to drive backwards,
     because nothing in the reward says which way is the front.
@@ -420,6 +468,7 @@ class DiffDriveNavEnv(gym.Env):
     | `goal_radius`            | **float**     | `0.3`       | m; the goal is reached when the robot's centre is this close    |
     | `max_linear_speed`       | **float**     | `0.5`       | m/s for action[0] = 1                                           |
     | `max_reverse_speed`      | **float**     | `0.1`       | m/s backward for action[0] = -1                                 |
+    | `slowdown_distance`      | **float**     | `0.3`       | m free ahead below which the speed limiter slows the robot; 0: off |
     | `max_angular_speed`      | **float**     | `2.0`       | rad/s for action[1] = 1                                         |
     | `lidar_range`            | **float**     | `4.0`       | m; longer readings are reported as this                         |
     | `frame_skip`             | **int**       | `4`         | physics steps (0.025 s each) per env step                       |
@@ -435,7 +484,7 @@ class DiffDriveNavEnv(gym.Env):
                  progress_reward_weight: float = 5.0, step_reward: float = -0.01, collision_reward: float = -5.0,
                  goal_reward: float = 5.0, proximity_reward: float = -0.2, safety_margin: float = 0.15,
                  goal_radius: float = 0.3, max_linear_speed: float = 0.5,
-                 max_reverse_speed: float = 0.1,
+                 max_reverse_speed: float = 0.1, slowdown_distance: float = 0.3,
                  max_angular_speed: float = 2.0, lidar_range: float = 4.0, frame_skip: int = 4,
                  render_mode: str | None = None, camera: str = "top", width: int = 480, height: int = 480,
                  show_lidar: bool = True):
@@ -453,6 +502,10 @@ class DiffDriveNavEnv(gym.Env):
         self.goal_radius = float(goal_radius)
         self.max_linear_speed = float(max_linear_speed)
         self.max_reverse_speed = float(max_reverse_speed)
+        if slowdown_distance != 0 and slowdown_distance <= STOP_DISTANCE:
+            raise ValueError(f"slowdown_distance must be 0 (no speed limiter) or more than {STOP_DISTANCE} m, "
+                             f"got {slowdown_distance}")
+        self.slowdown_distance = float(slowdown_distance)
         self.max_angular_speed = float(max_angular_speed)
         self.lidar_range = float(lidar_range)
         self.frame_skip = int(frame_skip)
@@ -544,10 +597,23 @@ class DiffDriveNavEnv(gym.Env):
         info.update(goal_distance=distance, collision=collision, is_success=success)
         return sum(terms.values()), terminated, truncated, info
 
-    def _wheel_commands(self, actions: np.ndarray) -> np.ndarray:
-        """(..., 2) actions (v, w) in [-1, 1] (clipped) -> (..., 2) wheel speed commands (left, right) in rad/s."""
+    def _wheel_commands(self, actions: np.ndarray, sensordata: np.ndarray) -> np.ndarray:
+        """(N, 2) actions (v, w) in [-1, 1] (clipped), (N, nsensordata) -> (N, 2) wheel speed commands in rad/s.
+
+        With ``slowdown_distance`` > 0 the forward speed is capped at ``max_linear_speed`` x
+        :func:`speed_limit` of the free distance ahead (see :func:`free_distance_ahead`): the
+        smaller of the distance straight ahead and the distance along the heading that the
+        commanded turn reaches in ``TURN_LOOKAHEAD`` seconds.
+        """
         v, w = np.moveaxis(np.clip(actions, -1.0, 1.0), -1, 0)
-        v = v * np.where(v >= 0, self.max_linear_speed, self.max_reverse_speed)
+        forward = np.full(v.shape, self.max_linear_speed)
+        if self.slowdown_distance > 0:
+            ranges = sensordata[:, self._lidar_adr]
+            free = np.minimum(free_distance_ahead(ranges, self.lidar_range),
+                              free_distance_ahead(ranges, self.lidar_range,
+                                                  turn=w * self.max_angular_speed * TURN_LOOKAHEAD))
+            forward = forward * speed_limit(free, self.slowdown_distance)
+        v = v * np.where(v >= 0, forward, self.max_reverse_speed)
         left, right = wheel_speeds(v, w * self.max_angular_speed, self.wheel_separation,
                                    self.wheel_radius)
         return np.stack([left, right], axis=-1)
@@ -590,7 +656,7 @@ class DiffDriveNavEnv(gym.Env):
         if self.layout is None:
             raise RuntimeError("call reset() before step()")
         action = checked_action(action, self.action_space, "(v, w)")
-        self.data.ctrl[:] = self._wheel_commands(action)
+        self.data.ctrl[:] = self._wheel_commands(action[None], self.data.sensordata[None])[0]
 
         # Rangefinders cost as much as the rest of a physics step: skip them in the substeps,
         # then compute them once. mj_forward also matters for correctness: after mj_step the
@@ -689,7 +755,7 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         if not self.layouts:
             raise RuntimeError("call reset() before step()")
         actions = checked_action(actions, self.action_space, "one (v, w) per env")
-        self._ctrl[:] = self.env._wheel_commands(actions)
+        self._ctrl[:] = self.env._wheel_commands(actions, self._sensordata)
         # As in DiffDriveNavEnv.step: no rangefinders in the substeps, then once at the new state.
         sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._disable[:] = self._disable.astype(np.int64) | sensor_bit
