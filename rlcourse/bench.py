@@ -11,12 +11,14 @@ Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
 ``RLCOURSE_SEED=<seed>`` and ``RLCOURSE_RESULTS_DIR=results/``; the lesson's own
 ``rlcourse.record_result`` call writes ``results/NN_seed<seed>.json``, and the executed notebook
 is kept as ``runs/bench/NN_name_seed<seed>.ipynb``. The table gives the median of each metric over
-seeds with its range.
+seeds with its range, and ``results/NN.json`` holds the same summary per lesson (median, min,
+max and the value of each seed, for every metric).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -24,6 +26,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from rlcourse.checkpoints import atomic_write_bytes
 from rlcourse.paths import REPO_ROOT, runs_dir
 from rlcourse.results import RESULTS_VARIABLE, read_results
 
@@ -89,6 +92,48 @@ def results_table(records: list[dict]) -> str:
     return "\n".join(rows)
 
 
+def lesson_summaries(records: list[dict]) -> dict[str, dict]:
+    """Per lesson, over its full-budget seeds: each metric's median, min, max and value per seed.
+
+    Returns ``{lesson: {"lesson", "seeds", "wall_time_s", "env_steps", "metrics": {name: {...}}}}``;
+    text metrics keep only their value per seed.
+    """
+    summaries = {}
+    for lesson in sorted({r["lesson"] for r in records}):
+        group = [r for r in records if r["lesson"] == lesson and not r.get("quick_mode")]
+        if not group:
+            continue
+
+        def summary(values: dict[int, object]) -> dict:
+            numbers = [v for v in values.values() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            out: dict = {"per_seed": {str(seed): value for seed, value in values.items()}}
+            if len(numbers) == len(values):
+                out.update(median=statistics.median(numbers), min=min(numbers), max=max(numbers))
+            return out
+
+        names = sorted({name for r in group for name in r["metrics"]})
+        summaries[lesson] = {
+            "lesson": lesson,
+            "seeds": [r["seed"] for r in group],
+            "wall_time_s": summary({r["seed"]: r["wall_time_s"] for r in group}),
+            "env_steps": summary({r["seed"]: r["env_steps"] for r in group}),
+            "metrics": {name: summary({r["seed"]: r["metrics"][name] for r in group if name in r["metrics"]})
+                        for name in names},
+            "machine": group[0].get("machine"),
+        }
+    return summaries
+
+
+def write_summaries(records: list[dict], results_dir: Path) -> list[Path]:
+    """Write ``results_dir/NN.json`` (:func:`lesson_summaries`) for every lesson with full-budget records."""
+    paths = []
+    for lesson, summary in lesson_summaries(records).items():
+        path = results_dir / f"{lesson}.json"
+        atomic_write_bytes(path, (json.dumps(summary, indent=2) + "\n").encode())
+        paths.append(path)
+    return paths
+
+
 def _median_range(values: list, unit: str = "", integer: bool = False) -> str:
     numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if not numbers:
@@ -135,8 +180,10 @@ def main(argv: list[str] | None = None) -> int:
 
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
             list(pool.map(run, runs))
-    table = results_table(read_results(args.results_dir))
+    records = read_results(args.results_dir)
+    table = results_table(records)
     print(table)
+    write_summaries(records, args.results_dir)
     if args.readme:
         update_readme(table)
     return 0

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import rlcourse
-from rlcourse.bench import results_table, update_readme
+from rlcourse.bench import results_table, update_readme, write_summaries
 from rlcourse.results import read_results
 
 
@@ -37,6 +37,22 @@ def test_table_gives_median_and_range_over_seeds(tmp_path, monkeypatch):
     assert [r["seed"] for r in records] == [0, 1, 2]
     table = results_table(records)
     assert "| 01 | score: 3 (1 to 5) | 60 s | 2,000 (1,000 to 3,000) | 0 1 2 |" in table
+
+
+def test_a_summary_per_lesson_holds_each_seeds_value_and_the_median(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    for seed, score in [(0, 1.0), (1, 5.0), (2, 3.0)]:
+        rlcourse.record_result("03", env_steps=100, wall_time_s=60 + seed, seed=seed, score=score, note="x")
+    [path] = write_summaries(read_results(tmp_path), tmp_path)
+    assert path.name == "03.json"
+    summary = json.loads(path.read_text())
+    assert summary["seeds"] == [0, 1, 2]
+    assert summary["metrics"]["score"] == {"per_seed": {"0": 1.0, "1": 5.0, "2": 3.0}, "median": 3.0, "min": 1.0,
+                                           "max": 5.0}
+    assert summary["metrics"]["note"] == {"per_seed": {"0": "x", "1": "x", "2": "x"}}
+    assert summary["wall_time_s"]["median"] == 61
+    assert [r["seed"] for r in read_results(tmp_path)] == [0, 1, 2]  # the summary is not read back as a record
 
 
 def test_quick_mode_records_stay_out_of_the_table(tmp_path, monkeypatch):
