@@ -382,6 +382,7 @@ class DiffDriveNavEnv(gym.Env):
     the smaller of straight ahead and along the heading that the commanded turn reaches in
     `TURN_LOOKAHEAD` (0.3 s). Turning and reverse are not limited. `slowdown_distance=0`
     switches it off.
+
     Reverse is slow by default (0.1 m/s against 0.5 m/s forward), as on a robot whose sensors
     and bumper face forward: with full-speed reverse allowed, PPO may learn to drive backwards,
     because nothing in the reward says which way is the front.
