@@ -103,25 +103,26 @@ def lesson_summaries(records: list[dict]) -> dict[str, dict]:
         group = [r for r in records if r["lesson"] == lesson and not r.get("quick_mode")]
         if not group:
             continue
-
-        def summary(values: dict[int, object]) -> dict:
-            numbers = [v for v in values.values() if isinstance(v, (int, float)) and not isinstance(v, bool)]
-            out: dict = {"per_seed": {str(seed): value for seed, value in values.items()}}
-            if len(numbers) == len(values):
-                out.update(median=statistics.median(numbers), min=min(numbers), max=max(numbers))
-            return out
-
         names = sorted({name for r in group for name in r["metrics"]})
         summaries[lesson] = {
             "lesson": lesson,
             "seeds": [r["seed"] for r in group],
-            "wall_time_s": summary({r["seed"]: r["wall_time_s"] for r in group}),
-            "env_steps": summary({r["seed"]: r["env_steps"] for r in group}),
-            "metrics": {name: summary({r["seed"]: r["metrics"][name] for r in group if name in r["metrics"]})
+            "wall_time_s": _seed_summary({r["seed"]: r["wall_time_s"] for r in group}),
+            "env_steps": _seed_summary({r["seed"]: r["env_steps"] for r in group}),
+            "metrics": {name: _seed_summary({r["seed"]: r["metrics"][name] for r in group if name in r["metrics"]})
                         for name in names},
             "machine": group[0].get("machine"),
         }
     return summaries
+
+
+def _seed_summary(values: dict[int, object]) -> dict:
+    """{seed: value} -> {"per_seed": ..., "median", "min", "max"} (the last three only when all are numbers)."""
+    numbers = [v for v in values.values() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    out: dict = {"per_seed": {str(seed): value for seed, value in values.items()}}
+    if len(numbers) == len(values):
+        out.update(median=statistics.median(numbers), min=min(numbers), max=max(numbers))
+    return out
 
 
 def write_summaries(records: list[dict], results_dir: Path) -> list[Path]:
