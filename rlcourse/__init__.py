@@ -18,7 +18,7 @@ from rlcourse.mujoco_log import MujocoWarning, route_mujoco_warnings as _route_m
 _route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the learner's folder: MuJoCo's warnings become Python warnings
 import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)
 from rlcourse.budgets import budget, is_quick, seed_everything, training_seed  # noqa: E402
-from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
+from rlcourse.checkpoints import CheckpointError, atomic_write_bytes, load_checkpoint, save_checkpoint  # noqa: E402
 from rlcourse.evaluation import ActionSpaceError, EvaluationResult, evaluate, evaluate_vector_env  # noqa: E402
 from rlcourse.exercises import check, exercise  # noqa: E402
 from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
