@@ -171,20 +171,6 @@ def test_the_limiter_looks_where_the_commanded_turn_points():
     assert np.mean(left) < np.mean(left_off) - 1.0  # turning toward the post: slower forward speed
 
 
-def test_the_limiter_stops_forward_motion_along_an_obstacle_grazing_the_robots_side():
-    """A post 1 cm from the bumper, just behind the robot's right side: not in the bumper's own
-    path, but inside the padded one, so driving on is stopped; turning away from it is not."""
-    env = DiffDriveNavEnv()
-    post_radius = float(env.model.geom_size[env.model.body("post01").geomadr[0], 0])
-    angle = np.deg2rad(-80)  # 80 degrees to the right of straight ahead
-    centre = (ROBOT_RADIUS + 0.01 + post_radius) * np.array([np.cos(angle), np.sin(angle)])
-    env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (*centre, 0.0)})})
-    assert free_distance_ahead(env.lidar_ranges()[None], 4.0)[0] > 0.3  # the real bumper's path is clear
-    forward, turn_away = env._wheel_commands(np.array([[1.0, 0.0], [0.0, 1.0]]), env.data.sensordata[None])
-    assert np.mean(forward) == pytest.approx(0.0, abs=1e-9)
-    assert turn_away[1] - turn_away[0] > 1.0  # the right wheel faster: turning left in place
-
-
 @pytest.mark.parametrize("slowdown_distance", [0.0, 0.3])
 def test_the_speed_limiter_stops_the_robot_before_a_post(slowdown_distance):
     """Driving straight at a post: a collision without the limiter, a stop just short of it with it."""
@@ -201,8 +187,7 @@ def test_the_speed_limiter_stops_the_robot_before_a_post(slowdown_distance):
     else:  # full speed while the post is far, then slower and slower, and no contact
         assert not info["collision"] and max(speeds) == pytest.approx(0.5, abs=0.05)
         free = free_distance_ahead(env.lidar_ranges()[None], 4.0)[0]
-        # it stops about STOP_DISTANCE + LIMITER_PADDING (0.02 + 0.02 m) short
-        assert speeds[-1] < 0.01 and 0.03 < free < 0.05
+        assert speeds[-1] < 0.01 and 0.01 < free < 0.03  # it stops about STOP_DISTANCE (0.02 m) short
         env.step(np.array([0.0, 1.0]))  # turning in place is still allowed
         assert abs(env.robot_pose()[2]) > 0.05
     for bad in (-1.0, 0.01):

@@ -26,7 +26,6 @@ ROBOT_RADIUS = 0.17  # m, the bumper's radius: the robot is 0.34 m wide
 ROBOT_WIDTH = 2 * ROBOT_RADIUS
 ARENA_HALF_SIZE = 3.0  # m, the inner faces of the arena walls are at x, y = +-3
 STOP_DISTANCE = 0.02  # m free ahead where the speed limiter stops forward motion (see speed_limit)
-LIMITER_PADDING = 0.02  # m the speed limiter adds to the bumper's radius, as Nav2's footprint padding
 TURN_LOOKAHEAD = 0.3  # s: the limiter also looks where the commanded turn points the robot this much later
 CONTROL_DT = 0.1  # s, one env step (10 Hz, as the lidar of a small robot)
 MAX_GOAL_DISTANCE = float(np.ceil(2 * np.sqrt(2) * ARENA_HALF_SIZE))  # m, more than the arena's diagonal
@@ -379,12 +378,10 @@ class DiffDriveNavEnv(gym.Env):
     robot does (the "approach" mode of ROS 2 Nav2's collision monitor): the forward speed is
     capped at `max_linear_speed` x `speed_limit(free distance ahead)`, full beyond
     `slowdown_distance`, zero within `STOP_DISTANCE` (0.02 m), linear between. The free distance
-    ahead (`free_distance_ahead`) is how far the bumper, padded by `LIMITER_PADDING` (0.02 m),
-    can drive before it touches a lidar hit, the smaller of straight ahead and along the
-    heading that the commanded turn reaches in `TURN_LOOKAHEAD` (0.3 s). The padding keeps the
-    robot from driving on along an obstacle that it almost touches at its side: a wobble of
-    the heading would swing the bumper into it. Turning and reverse are not limited.
-    `slowdown_distance=0` switches the limiter off.
+    ahead (`free_distance_ahead`) is how far the bumper can drive before it touches a lidar hit,
+    the smaller of straight ahead and along the heading that the commanded turn reaches in
+    `TURN_LOOKAHEAD` (0.3 s). Turning and reverse are not limited. `slowdown_distance=0`
+    switches it off.
 
     Reverse is slow by default (0.1 m/s against 0.5 m/s forward), as on a robot whose sensors
     and bumper face forward: with full-speed reverse allowed, PPO may learn to drive backwards,
@@ -605,18 +602,16 @@ class DiffDriveNavEnv(gym.Env):
         """(N, 2) actions (v, w) in [-1, 1] (clipped), (N, nsensordata) -> (N, 2) wheel speed commands in rad/s.
 
         With ``slowdown_distance`` > 0 the forward speed is capped at ``max_linear_speed`` x
-        :func:`speed_limit` of the free distance ahead (see :func:`free_distance_ahead`) of a
-        bumper ``LIMITER_PADDING`` larger than the real one: the smaller of the distance
-        straight ahead and the distance along the heading that the commanded turn reaches in
-        ``TURN_LOOKAHEAD`` seconds.
+        :func:`speed_limit` of the free distance ahead (see :func:`free_distance_ahead`): the
+        smaller of the distance straight ahead and the distance along the heading that the
+        commanded turn reaches in ``TURN_LOOKAHEAD`` seconds.
         """
         v, w = np.moveaxis(np.clip(actions, -1.0, 1.0), -1, 0)
         forward = np.full(v.shape, self.max_linear_speed)
         if self.slowdown_distance > 0:
             ranges = sensordata[:, self._lidar_adr]
-            padded = ROBOT_RADIUS + LIMITER_PADDING
-            free = np.minimum(free_distance_ahead(ranges, self.lidar_range, padded),
-                              free_distance_ahead(ranges, self.lidar_range, padded,
+            free = np.minimum(free_distance_ahead(ranges, self.lidar_range),
+                              free_distance_ahead(ranges, self.lidar_range,
                                                   turn=w * self.max_angular_speed * TURN_LOOKAHEAD))
             forward = forward * speed_limit(free, self.slowdown_distance)
         v = v * np.where(v >= 0, forward, self.max_reverse_speed)
