@@ -163,12 +163,13 @@ def test_the_limiter_looks_where_the_commanded_turn_points():
     env = DiffDriveNavEnv()
     env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.1, 0.5, 0.0)})})
     sensordata = env.data.sensordata[None]
-    straight, left = env._wheel_commands(np.array([[1.0, 0.0], [1.0, 1.0]]), sensordata)
+    (straight, left), limits = env._wheel_commands(np.array([[1.0, 0.0], [1.0, 1.0]]), sensordata)
     off = DiffDriveNavEnv(slowdown_distance=0.0)
     off.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.1, 0.5, 0.0)})})
-    straight_off, left_off = off._wheel_commands(np.array([[1.0, 0.0], [1.0, 1.0]]), sensordata)
+    (straight_off, left_off), limits_off = off._wheel_commands(np.array([[1.0, 0.0], [1.0, 1.0]]), sensordata)
     np.testing.assert_allclose(straight, straight_off)  # nothing ahead: full speed
     assert np.mean(left) < np.mean(left_off) - 1.0  # turning toward the post: slower forward speed
+    assert limits[0] == 1.0 and 0.0 < limits[1] < 1.0 and np.all(limits_off == 1.0)
 
 
 @pytest.mark.parametrize("slowdown_distance", [0.0, 0.3])
@@ -176,15 +177,17 @@ def test_the_speed_limiter_stops_the_robot_before_a_post(slowdown_distance):
     """Driving straight at a post: a collision without the limiter, a stop just short of it with it."""
     env = DiffDriveNavEnv(slowdown_distance=slowdown_distance)
     env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (1.5, 0.0, 0.0)})})
-    speeds, info = [], {}
+    speeds, limits, info = [], [], {}
     for _ in range(80):
         obs, _, terminated, _, info = env.step(np.array([1.0, 0.0]))
         speeds.append(obs[SPEED])
+        limits.append(info["speed_limit"])
         if terminated:
             break
     if slowdown_distance == 0:
-        assert info["collision"]
-    else:  # full speed while the post is far, then slower and slower, and no contact
+        assert info["collision"] and all(limit == 1.0 for limit in limits)
+    else:
+        assert limits[0] == 1.0 and limits[-1] < 0.01 and all(np.diff(limits[-10:]) <= 1e-12)  # braking to a stop  # full speed while the post is far, then slower and slower, and no contact
         assert not info["collision"] and max(speeds) == pytest.approx(0.5, abs=0.05)
         free = free_distance_ahead(env.lidar_ranges()[None], 4.0)[0]
         assert speeds[-1] < 0.01 and 0.01 < free < 0.03  # it stops about STOP_DISTANCE (0.02 m) short
@@ -300,6 +303,7 @@ def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdow
             assert (terminated[i], truncated[i]) == (single_term, single_trunc)
             assert reward[i] == pytest.approx(single_reward, abs=1e-12)
             assert info["collision"][i] == single_info["collision"]
+            assert info["speed_limit"][i] == single_info["speed_limit"]
             if single_term or single_trunc:
                 episodes_ended += 1
                 np.testing.assert_array_equal(info["final_obs"][i], single_obs)

@@ -419,8 +419,9 @@ class DiffDriveNavEnv(gym.Env):
       grows from 0 at `safety_margin` metres to `proximity_reward` at contact.
 
     `info` holds each term (`reward_progress`, `reward_step`, `reward_collision`,
-    `reward_goal`, `reward_proximity`), `goal_distance` (m), `collision` and `is_success`
-    (the goal was reached).
+    `reward_goal`, `reward_proximity`), `goal_distance` (m), `collision`, `is_success`
+    (the goal was reached) and `speed_limit` (the fraction of `max_linear_speed` that the
+    limiter allowed in the step; 1 with no limiter).
 
     ## Starting State
     Each reset draws a layout with `self.np_random` (see `sample_layout` and `LEVELS`):
@@ -598,8 +599,9 @@ class DiffDriveNavEnv(gym.Env):
         info.update(goal_distance=distance, collision=collision, is_success=success)
         return sum(terms.values()), terminated, truncated, info
 
-    def _wheel_commands(self, actions: np.ndarray, sensordata: np.ndarray) -> np.ndarray:
-        """(N, 2) actions (v, w) in [-1, 1] (clipped), (N, nsensordata) -> (N, 2) wheel speed commands in rad/s.
+    def _wheel_commands(self, actions: np.ndarray, sensordata: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) actions (v, w) in [-1, 1] (clipped), (N, nsensordata) -> (N, 2) wheel speed commands in rad/s,
+        and (N,) the fraction of full forward speed that the limiter allows (1 with no limiter).
 
         With ``slowdown_distance`` > 0 the forward speed is capped at ``max_linear_speed`` x
         :func:`speed_limit` of the free distance ahead (see :func:`free_distance_ahead`): the
@@ -607,17 +609,17 @@ class DiffDriveNavEnv(gym.Env):
         commanded turn reaches in ``TURN_LOOKAHEAD`` seconds.
         """
         v, w = np.moveaxis(np.clip(actions, -1.0, 1.0), -1, 0)
-        forward = np.full(v.shape, self.max_linear_speed)
+        limit = np.ones(v.shape)
         if self.slowdown_distance > 0:
             ranges = sensordata[:, self._lidar_adr]
             free = np.minimum(free_distance_ahead(ranges, self.lidar_range),
                               free_distance_ahead(ranges, self.lidar_range,
                                                   turn=w * self.max_angular_speed * TURN_LOOKAHEAD))
-            forward = forward * speed_limit(free, self.slowdown_distance)
-        v = v * np.where(v >= 0, forward, self.max_reverse_speed)
+            limit = speed_limit(free, self.slowdown_distance)
+        v = v * np.where(v >= 0, self.max_linear_speed * limit, self.max_reverse_speed)
         left, right = wheel_speeds(v, w * self.max_angular_speed, self.wheel_separation,
                                    self.wheel_radius)
-        return np.stack([left, right], axis=-1)
+        return np.stack([left, right], axis=-1), limit
 
     def _layout_state(self, layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A layout as (mocap_pos (nmocap, 3), mocap_quat (nmocap, 4), root qpos (7,)) of the model."""
@@ -657,7 +659,8 @@ class DiffDriveNavEnv(gym.Env):
         if self.layout is None:
             raise RuntimeError("call reset() before step()")
         action = checked_action(action, self.action_space, "(v, w)")
-        self.data.ctrl[:] = self._wheel_commands(action[None], self.data.sensordata[None])[0]
+        commands, limit = self._wheel_commands(action[None], self.data.sensordata[None])
+        self.data.ctrl[:] = commands[0]
 
         # Rangefinders cost as much as the rest of a physics step: skip them in the substeps,
         # then compute them once. mj_forward also matters for correctness: after mj_step the
@@ -672,6 +675,7 @@ class DiffDriveNavEnv(gym.Env):
         reward, terminated, truncated, info = self._outcomes(obs[None], np.array([self._goal_distance]),
                                                              self.data.sensordata[None], np.array([self._steps]))
         self._goal_distance = float(info["goal_distance"][0])
+        info["speed_limit"] = limit
         info = {name: value[0].item() for name, value in info.items()}
         return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
@@ -756,7 +760,7 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         if not self.layouts:
             raise RuntimeError("call reset() before step()")
         actions = checked_action(actions, self.action_space, "one (v, w) per env")
-        self._ctrl[:] = self.env._wheel_commands(actions, self._sensordata)
+        self._ctrl[:], limit = self.env._wheel_commands(actions, self._sensordata)
         # As in DiffDriveNavEnv.step: no rangefinders in the substeps, then once at the new state.
         sensor_bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._disable[:] = self._disable.astype(np.int64) | sensor_bit
@@ -769,6 +773,7 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         reward, terminated, truncated, info = self.env._outcomes(obs, self._goal_distance, self._sensordata,
                                                                  self._steps)
         self._goal_distance = info["goal_distance"].copy()
+        info["speed_limit"] = limit
 
         mask = terminated | truncated
         if mask.any():
