@@ -186,8 +186,8 @@ def test_the_speed_limiter_stops_the_robot_before_a_post(slowdown_distance):
             break
     if slowdown_distance == 0:
         assert info["collision"] and all(limit == 1.0 for limit in limits)
-    else:
-        assert limits[0] == 1.0 and limits[-1] < 0.01 and all(np.diff(limits[-10:]) <= 1e-12)  # braking to a stop  # full speed while the post is far, then slower and slower, and no contact
+    else:  # full speed while the post is far, then slower and slower, and no contact
+        assert limits[0] == 1.0 and limits[-1] < 0.01 and all(np.diff(limits[-10:]) <= 1e-12)  # braking to a stop
         assert not info["collision"] and max(speeds) == pytest.approx(0.5, abs=0.05)
         free = free_distance_ahead(env.lidar_ranges()[None], 4.0)[0]
         assert speeds[-1] < 0.01 and 0.01 < free < 0.03  # it stops about STOP_DISTANCE (0.02 m) short
