@@ -12,7 +12,6 @@ from rlcourse.envs.diff_drive_nav import (
     DiffDriveNavEnv,
     DiffDriveNavVectorEnv,
     Layout,
-    StallCounter,
     capsule_clearance,
     free_distance_ahead,
     navigation_reward,
@@ -21,7 +20,7 @@ from rlcourse.envs.diff_drive_nav import (
 )
 
 RAYS = 36
-DISTANCE, COS_BEARING, SIN_BEARING, SPEED, YAW_RATE, STALLED = 36, 37, 38, 39, 40, 41
+DISTANCE, COS_BEARING, SIN_BEARING, SPEED, YAW_RATE = 36, 37, 38, 39, 40
 
 
 def empty_arena(robot_pose=(0.0, 0.0, 0.0), goal=(2.5, 2.5), obstacles=None) -> Layout:
@@ -32,7 +31,7 @@ def empty_arena(robot_pose=(0.0, 0.0, 0.0), goal=(2.5, 2.5), obstacles=None) -> 
 def test_passes_the_gymnasium_env_checker(level):
     env = gym.make("rlcourse/DiffDriveNav-v0", level=level).unwrapped
     check_env(env, skip_render_check=True)
-    assert env.observation_space.shape == (42,)
+    assert env.observation_space.shape == (41,)
     assert env.action_space.shape == (2,)
     assert env.model.geom("bumper").size[0] == pytest.approx(ROBOT_RADIUS)  # the layouts' clearances use it
 
@@ -125,35 +124,6 @@ def test_turning_in_place_turns_counter_clockwise_without_driving_away():
     assert obs[YAW_RATE] == pytest.approx(2.0, abs=0.2)  # max_angular_speed
     assert np.hypot(x, y) < 0.02
     assert heading != pytest.approx(0.0, abs=0.5)
-
-
-def test_the_stalled_input_counts_steps_without_moving_and_resets_once_the_robot_moves():
-    env = DiffDriveNavEnv()
-    obs, _ = env.reset(options={"layout": empty_arena()})
-    assert obs[STALLED] == 0.0
-    stalled = []
-    for _ in range(40):  # turning in place: the robot's centre stays within 0.1 m
-        obs, *_ = env.step(np.array([0.0, 1.0]))
-        stalled.append(obs[STALLED])
-    np.testing.assert_allclose(stalled[:30], np.arange(1, 31) / 30, atol=1e-6)
-    assert stalled[30:] == [1.0] * 10  # capped
-    for step in range(10):  # then forward at 0.5 m/s: 0.1 m takes 3-4 steps (it accelerates first)
-        obs, *_ = env.step(np.array([1.0, 0.0]))
-        if obs[STALLED] == 0.0:
-            break
-    assert 2 <= step <= 5
-    assert env.reset(options={"layout": empty_arena()})[0][STALLED] == 0.0
-
-
-def test_stall_counter_keeps_one_count_per_robot():
-    counter = StallCounter(2)
-    counter.reset(np.zeros((2, 2)))
-    counter.update(np.array([[0.05, 0.0], [0.2, 0.0]]))  # robot 0 stays within 0.1 m, robot 1 moves
-    counter.update(np.array([[0.09, 0.0], [0.25, 0.0]]))  # robot 1 is measured from where it moved to
-    np.testing.assert_array_equal(counter.steps, [2, 1])
-    np.testing.assert_allclose(counter.fraction(), [2 / 30, 1 / 30])
-    counter.reset(np.zeros((1, 2)), np.array([0]))
-    np.testing.assert_array_equal(counter.steps, [0, 1])
 
 
 def test_a_collision_ends_the_episode_with_the_penalty():
@@ -307,7 +277,7 @@ def test_levels_keep_their_gaps_and_the_hard_one_has_dead_ends():
 def test_works_in_a_sync_vector_env():
     envs = gym.vector.SyncVectorEnv([lambda: DiffDriveNavEnv() for _ in range(3)])
     obs, _ = envs.reset(seed=0)
-    assert obs.shape == (3, 42)
+    assert obs.shape == (3, 41)
     obs, reward, terminated, truncated, info = envs.step(np.zeros((3, 2), dtype=np.float32))
     assert reward.shape == (3,) and "reward_progress" in info
     envs.close()
@@ -324,7 +294,7 @@ def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdow
     expected = np.stack([env.reset(seed=20 + i)[0] for i, env in enumerate(singles)])
     np.testing.assert_array_equal(obs, expected)
     rng = np.random.default_rng(1)
-    episodes_ended, stalled_seen = 0, 0.0
+    episodes_ended = 0
     for _ in range(150):
         actions = rng.uniform(-1, 1, size=(num_envs, 2)).astype(np.float32)
         obs, reward, terminated, truncated, info = envs.step(actions)
@@ -341,9 +311,7 @@ def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdow
                 assert info["final_info"]["_is_success"][i]
                 single_obs, _ = env.reset()
             np.testing.assert_array_equal(obs[i], single_obs)
-            stalled_seen = max(stalled_seen, float(obs[i, STALLED]))
     assert episodes_ended >= num_envs  # the autoreset path was exercised
-    assert stalled_seen > 0  # the stall counters were compared too, not only zeros
     envs.close()
 
 

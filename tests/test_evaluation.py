@@ -89,7 +89,7 @@ def test_a_policy_with_memory_is_reset_at_every_episode():
 
 
 def steer_to_goal(obs):
-    """Drive toward the goal's bearing (obs 37, 38 of DiffDriveNav): (N, 42) or (42,) -> actions."""
+    """Drive toward the goal's bearing (obs 37, 38 of DiffDriveNav): (N, 41) or (41,) -> actions."""
     obs = np.asarray(obs)
     return np.stack([obs[..., 37], 2 * obs[..., 38]], axis=-1).astype(np.float32)
 
