@@ -12,6 +12,7 @@ from rlcourse.envs.diff_drive_nav import (
     DiffDriveNavEnv,
     DiffDriveNavVectorEnv,
     Layout,
+    StallCounter,
     capsule_clearance,
     free_distance_ahead,
     navigation_reward,
@@ -20,7 +21,7 @@ from rlcourse.envs.diff_drive_nav import (
 )
 
 RAYS = 36
-DISTANCE, COS_BEARING, SIN_BEARING, SPEED, YAW_RATE = 36, 37, 38, 39, 40
+DISTANCE, COS_BEARING, SIN_BEARING, SPEED, YAW_RATE, STALLED = 36, 37, 38, 39, 40, 41
 
 
 def empty_arena(robot_pose=(0.0, 0.0, 0.0), goal=(2.5, 2.5), obstacles=None) -> Layout:
@@ -124,6 +125,38 @@ def test_turning_in_place_turns_counter_clockwise_without_driving_away():
     assert obs[YAW_RATE] == pytest.approx(2.0, abs=0.2)  # max_angular_speed
     assert np.hypot(x, y) < 0.02
     assert heading != pytest.approx(0.0, abs=0.5)
+
+
+def test_the_stalled_input_counts_steps_without_moving_and_resets_once_the_robot_moves():
+    assert DiffDriveNavEnv().observation_space.shape == (41,)  # only with stall_input
+    env = DiffDriveNavEnv(stall_input=True)
+    check_env(env, skip_render_check=True)
+    assert env.observation_space.shape == (42,)
+    obs, _ = env.reset(options={"layout": empty_arena()})
+    assert obs[STALLED] == 0.0
+    stalled = []
+    for _ in range(40):  # turning in place: the robot's centre stays within 0.1 m
+        obs, *_ = env.step(np.array([0.0, 1.0]))
+        stalled.append(obs[STALLED])
+    np.testing.assert_allclose(stalled[:30], np.arange(1, 31) / 30, atol=1e-6)
+    assert stalled[30:] == [1.0] * 10  # capped
+    for step in range(10):  # then forward at 0.5 m/s: 0.1 m takes 3-4 steps (it accelerates first)
+        obs, *_ = env.step(np.array([1.0, 0.0]))
+        if obs[STALLED] == 0.0:
+            break
+    assert 2 <= step <= 5
+    assert env.reset(options={"layout": empty_arena()})[0][STALLED] == 0.0
+
+
+def test_stall_counter_keeps_one_count_per_robot():
+    counter = StallCounter(2)
+    counter.reset(np.zeros((2, 2)))
+    counter.update(np.array([[0.05, 0.0], [0.2, 0.0]]))  # robot 0 stays within 0.1 m, robot 1 moves
+    counter.update(np.array([[0.09, 0.0], [0.25, 0.0]]))  # robot 1 is measured from where it moved to
+    np.testing.assert_array_equal(counter.steps, [2, 1])
+    np.testing.assert_allclose(counter.fraction(), [2 / 30, 1 / 30])
+    counter.reset(np.zeros((1, 2)), np.array([0]))
+    np.testing.assert_array_equal(counter.steps, [0, 1])
 
 
 def test_a_collision_ends_the_episode_with_the_penalty():
@@ -283,18 +316,19 @@ def test_works_in_a_sync_vector_env():
     envs.close()
 
 
-@pytest.mark.parametrize("level, slowdown_distance", [("default", 0.0), ("hard", 0.0), ("hard", 0.3)])
-def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdown_distance):
+@pytest.mark.parametrize("level, slowdown_distance, stall_input",
+                         [("default", 0.0, False), ("hard", 0.0, False), ("hard", 0.3, True)])
+def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdown_distance, stall_input):
     """Sub-env i of DiffDriveNavVectorEnv(seed=s) is DiffDriveNavEnv(seed=s + i), across autoresets too."""
     num_envs = 3
-    kwargs = dict(level=level, max_episode_steps=60, slowdown_distance=slowdown_distance)
+    kwargs = dict(level=level, max_episode_steps=60, slowdown_distance=slowdown_distance, stall_input=stall_input)
     envs = DiffDriveNavVectorEnv(num_envs, nthread=2, **kwargs)
     singles = [DiffDriveNavEnv(**kwargs) for _ in range(num_envs)]
     obs, _ = envs.reset(seed=20)
     expected = np.stack([env.reset(seed=20 + i)[0] for i, env in enumerate(singles)])
     np.testing.assert_array_equal(obs, expected)
     rng = np.random.default_rng(1)
-    episodes_ended = 0
+    episodes_ended, stalled_seen = 0, 0.0
     for _ in range(150):
         actions = rng.uniform(-1, 1, size=(num_envs, 2)).astype(np.float32)
         obs, reward, terminated, truncated, info = envs.step(actions)
@@ -311,7 +345,10 @@ def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdow
                 assert info["final_info"]["_is_success"][i]
                 single_obs, _ = env.reset()
             np.testing.assert_array_equal(obs[i], single_obs)
+            if stall_input:
+                stalled_seen = max(stalled_seen, float(obs[i, STALLED]))
     assert episodes_ended >= num_envs  # the autoreset path was exercised
+    assert stalled_seen > 0 or not stall_input  # the stall counters were compared too, not only zeros
     envs.close()
 
 

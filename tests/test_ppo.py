@@ -18,6 +18,7 @@ from rlcourse.algos.ppo import (
     save_agent,
     train,
     value_loss,
+    with_new_inputs,
 )
 
 
@@ -119,6 +120,31 @@ def test_agent_saved_and_loaded_acts_the_same_with_its_statistics(tmp_path):
     assert [m.out_features for m in loaded.actor_mean if isinstance(m, torch.nn.Linear)] == [16, 8, 2]
     action = loaded.policy(observation[0] * 100)
     assert action.shape == (2,) and np.all(np.abs(action) <= [1.0, 2.0])
+
+
+def test_an_agent_widened_with_new_inputs_acts_and_values_the_same_until_trained():
+    torch.manual_seed(0)
+    agent = Agent(5, np.array([-1.0, -2.0]), np.array([1.0, 2.0]), hidden_sizes=(16, 8))
+    agent.normalize(np.random.default_rng(3).normal(4.0, 3.0, size=(100, 5)), update=True)
+    wider = with_new_inputs(agent, mean=[0.1, 5.0], var=[0.05, 4.0])
+    observation = np.random.default_rng(4).normal(size=(6, 5)).astype(np.float32)
+    extra = np.random.default_rng(5).uniform(-50, 50, size=(6, 2)).astype(np.float32)
+    widened = np.concatenate([observation, extra], axis=1)
+    np.testing.assert_allclose(wider.policy(widened), agent.policy(observation), atol=1e-6)
+    np.testing.assert_allclose(wider.value(wider.normalize(widened)).detach().numpy(),
+                               agent.value(agent.normalize(observation)).detach().numpy(), atol=1e-5)
+    np.testing.assert_allclose(wider.obs_rms.mean.numpy(), [*agent.obs_rms.mean.numpy(), 0.1, 5.0])
+    np.testing.assert_allclose(wider.obs_rms.var.numpy()[-2:], [0.05, 4.0])
+    assert wider.actor_log_std is not agent.actor_log_std  # a copy: training one leaves the other alone
+    np.testing.assert_array_equal(wider.actor_log_std.detach().numpy(), agent.actor_log_std.detach().numpy())
+    with pytest.raises(ValueError, match="var > 0"):
+        with_new_inputs(agent, mean=[0.0], var=[0.0])
+
+
+def test_training_an_agent_on_envs_of_another_observation_size_is_a_clear_error():
+    agent = Agent(3, np.array([-1.0]), np.array([1.0]), hidden_sizes=(8,))
+    with pytest.raises(ValueError, match="takes 3 observation entries and the envs give 1"):
+        train(Bandit, SMALL, seed=0, total_steps=128, agent=agent, progress=False)
 
 
 # ---- training ----------------------------------------------------------------------------

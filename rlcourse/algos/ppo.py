@@ -220,6 +220,43 @@ class Agent(nn.Module):
         return action[0] if single else action
 
 
+def with_new_inputs(agent: Agent, mean: np.ndarray, var: np.ndarray) -> Agent:
+    """A copy of ``agent`` that takes K more observation entries, appended at the end, and acts the same.
+
+    The first layer of the actor and of the critic gets K new input columns with zero weights, so
+    the new agent's actions and values equal the old one's whatever the new entries read; training
+    then learns what they are worth. (For a curriculum whose next stage observes more.)
+
+    Args:
+        agent: the agent to widen (D inputs).
+        mean, var: (K,) the statistics that ``obs_rms`` starts with for the new entries (a guess
+            of their values on the new task; they then update with the others, slowly, since the
+            running count includes every observation the agent saw before).
+
+    Returns:
+        An :class:`Agent` with D + K inputs.
+    """
+    mean, var = np.atleast_1d(np.asarray(mean, dtype=np.float64)), np.atleast_1d(np.asarray(var, dtype=np.float64))
+    if mean.shape != var.shape or mean.ndim != 1 or np.any(var <= 0):
+        raise ValueError(f"mean and var must be two (K,) arrays, var > 0; got shapes {mean.shape} and {var.shape}")
+    old = agent.state_dict()
+    size = int(old["obs_rms.mean"].shape[0])
+    hidden = tuple(module.out_features for module in agent.actor_mean if isinstance(module, nn.Linear))[:-1]
+    wider = Agent(size + len(mean), agent.action_low.numpy(), agent.action_high.numpy(), hidden,
+                  bool(agent.normalizes), float(agent.observation_clip))
+    state = wider.state_dict()
+    for key, value in old.items():
+        if key == "obs_rms.mean":
+            value = torch.cat([value, torch.as_tensor(mean)])
+        elif key == "obs_rms.var":
+            value = torch.cat([value, torch.as_tensor(var)])
+        elif key in ("actor_mean.0.weight", "critic.0.weight"):
+            value = torch.cat([value, torch.zeros(value.shape[0], len(mean))], dim=1)
+        state[key] = value.clone()
+    wider.load_state_dict(state)
+    return wider
+
+
 # ---- advantages and losses ---------------------------------------------------------------
 def generalized_advantage_estimates(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray,
                                     truncated: np.ndarray, last_value: np.ndarray, gamma: float = 0.99,
@@ -460,6 +497,10 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
     if agent is None:
         agent = Agent(obs_size, space.low, space.high, config.hidden_sizes, config.normalize_observations,
                       config.observation_clip, config.init_log_std)
+    elif int(agent.obs_rms.mean.shape[0]) != obs_size:
+        raise ValueError(f"the agent takes {int(agent.obs_rms.mean.shape[0])} observation entries and the envs give "
+                         f"{obs_size}: train it on envs like those it was made for (or widen it with "
+                         "ppo.with_new_inputs)")
     optimizer = torch.optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5)
     reward_scaler = RewardScaler(num_envs, config.gamma, config.reward_clip) if config.normalize_rewards else None
     history = History()

@@ -31,6 +31,8 @@ CONTROL_DT = 0.1  # s, one env step (10 Hz, as the lidar of a small robot)
 MAX_GOAL_DISTANCE = float(np.ceil(2 * np.sqrt(2) * ARENA_HALF_SIZE))  # m, more than the arena's diagonal
 MAX_SPEED_OBS = 2.0  # m/s, the observed forward speed is clipped to +- this (the robot drives at 0.5)
 MAX_YAW_RATE_OBS = 10.0  # rad/s, the observed yaw rate is clipped to +- this (the robot turns at 2.6)
+STALL_DISTANCE = 0.1  # m: the robot has "moved" once it is this far from where it last moved
+STALL_STEPS = 30  # steps (3 s) without moving after which the stalled input reads 1
 
 
 # ---- levels and layouts -------------------------------------------------------------------
@@ -318,8 +320,38 @@ def heading_from_quaternion(quat: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+class StallCounter:
+    """How long each of N robots has stood (nearly) still: steps since it last moved ``STALL_DISTANCE``.
+
+    A policy that sees only the present cannot tell "I just got here" from "I have been
+    pushing against this wall for 20 s": the lidar, the goal and the (zero) speed read the
+    same. This count is the one piece of memory the observation carries. It is kept from the
+    robot's position alone, as a real robot would keep it from ``/odom``.
+
+    ``reset(xy)`` starts counting from positions (N, 2) (all robots, or those in ``ids``);
+    ``update(xy)`` takes the positions after a step; ``fraction()`` is (N,) the count over
+    ``STALL_STEPS``, capped at 1.
+    """
+
+    def __init__(self, num_robots: int):
+        self.anchor = np.zeros((num_robots, 2))  # where each robot last moved to (m)
+        self.steps = np.zeros(num_robots, dtype=np.int64)
+
+    def reset(self, xy: np.ndarray, ids: np.ndarray | slice = slice(None)) -> None:
+        self.anchor[ids] = xy
+        self.steps[ids] = 0
+
+    def update(self, xy: np.ndarray) -> None:
+        moved = np.linalg.norm(xy - self.anchor, axis=-1) > STALL_DISTANCE
+        self.steps = np.where(moved, 0, self.steps + 1)
+        self.anchor = np.where(moved[:, None], xy, self.anchor)
+
+    def fraction(self) -> np.ndarray:
+        return np.minimum(self.steps / STALL_STEPS, 1.0)
+
+
 def navigation_observations(root_qpos: np.ndarray, root_qvel: np.ndarray, ranges: np.ndarray,
-                            goals: np.ndarray, lidar_range: float) -> np.ndarray:
+                            goals: np.ndarray, lidar_range: float, stalled: np.ndarray | None = None) -> np.ndarray:
     """The observations of N robots (see the table in :class:`DiffDriveNavEnv`).
 
     Args:
@@ -328,9 +360,10 @@ def navigation_observations(root_qpos: np.ndarray, root_qvel: np.ndarray, ranges
         ranges: (N, R) the rangefinders' raw readings (m; -1 where nothing is hit).
         goals: (N, 2) the goals' x, y (m).
         lidar_range: the lidar's maximum range (m).
+        stalled: (N,) :meth:`StallCounter.fraction`, in [0, 1], or None (an env without ``stall_input``).
 
     Returns:
-        (N, R + 5) float32.
+        (N, R + 5) float32, (N, R + 6) with ``stalled``.
     """
     heading = heading_from_quaternion(root_qpos[:, 3:7])
     dx, dy = goals[:, 0] - root_qpos[:, 0], goals[:, 1] - root_qpos[:, 1]
@@ -343,8 +376,9 @@ def navigation_observations(root_qpos: np.ndarray, root_qvel: np.ndarray, ranges
     forward_speed = np.clip(c * root_qvel[:, 0] + s * root_qvel[:, 1], -MAX_SPEED_OBS, MAX_SPEED_OBS)
     yaw_rate = np.clip(root_qvel[:, 5], -MAX_YAW_RATE_OBS, MAX_YAW_RATE_OBS)
     ranges = np.where((ranges < 0) | (ranges > lidar_range), lidar_range, ranges)  # -1: no hit
+    extra = [] if stalled is None else [stalled]
     return np.concatenate([ranges / lidar_range, np.stack([distance, bearing_cos, bearing_sin, forward_speed,
-                                                           yaw_rate], axis=1)], axis=1).astype(np.float32)
+                                                           yaw_rate, *extra], axis=1)], axis=1).astype(np.float32)
 
 
 class DiffDriveNavEnv(gym.Env):
@@ -388,7 +422,8 @@ class DiffDriveNavEnv(gym.Env):
     because nothing in the reward says which way is the front.
 
     ## Observation Space
-    The observation is a `Box(low, high, (41,), float32)` with these bounds:
+    The observation is a `Box(low, high, (41,), float32)` with these bounds (`(42,)` with
+    `stall_input=True`):
 
     | Num   | Observation                                                          | Min  | Max  | Unit  |
     |-------|----------------------------------------------------------------------|------|------|-------|
@@ -398,10 +433,14 @@ class DiffDriveNavEnv(gym.Env):
     | 38    | sin of the goal's bearing (positive: the goal is to the left)        | -1   | 1    | -     |
     | 39    | the robot's forward velocity (clipped)                               | -2   | 2    | m/s   |
     | 40    | the robot's yaw rate (clipped)                                       | -10  | 10   | rad/s |
+    | 41    | only with `stall_input=True`: steps since the robot last moved 0.1 m, / 30, capped at 1 | 0 | 1 | - |
 
     Ranges are measured from the robot's centre, so the robot touches something when a ray
     reads about 0.17 m (0.0425 of the default 4 m range). Entries 0-35 are `/scan`, 36-38
-    come from the goal and the robot's pose (`/odom` plus the goal), 39-40 are `/odom`'s twist.
+    come from the goal and the robot's pose (`/odom` plus the goal), 39-40 are `/odom`'s twist,
+    and 41 (with `stall_input=True`) is counted from `/odom`'s position (see `StallCounter`): without it, a robot that
+    stands still in a dead end sees the same observation step after step, and a policy with
+    no memory repeats the same action forever.
     The bearing is given as cos and sin so that it has no jump at +-180 degrees.
 
     ## Rewards
@@ -474,6 +513,7 @@ class DiffDriveNavEnv(gym.Env):
     | `max_angular_speed`      | **float**     | `2.0`       | rad/s for action[1] = 1                                         |
     | `lidar_range`            | **float**     | `4.0`       | m; longer readings are reported as this                         |
     | `frame_skip`             | **int**       | `4`         | physics steps (0.025 s each) per env step                       |
+    | `stall_input`            | **bool**      | `False`     | add observation 41, the steps since the robot last moved (see `StallCounter`) |
     | `render_mode`            | **str\|None** | `None`      | `"rgb_array"` renders `camera` (shadows off, for CPU speed)     |
     | `camera`                 | **str**       | `"top"`     | `"top"` (the whole arena from above) or `"chase"` (behind the robot) |
     | `width`, `height`        | **int**       | `480`       | frame size in pixels (at most 640)                              |
@@ -488,8 +528,8 @@ class DiffDriveNavEnv(gym.Env):
                  goal_radius: float = 0.3, max_linear_speed: float = 0.5,
                  max_reverse_speed: float = 0.1, slowdown_distance: float = 0.3,
                  max_angular_speed: float = 2.0, lidar_range: float = 4.0, frame_skip: int = 4,
-                 render_mode: str | None = None, camera: str = "top", width: int = 480, height: int = 480,
-                 show_lidar: bool = True):
+                 stall_input: bool = False, render_mode: str | None = None, camera: str = "top",
+                 width: int = 480, height: int = 480, show_lidar: bool = True):
         if level not in LEVELS:
             raise ValueError(f"level must be one of {sorted(LEVELS)}, got {level!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -511,6 +551,7 @@ class DiffDriveNavEnv(gym.Env):
         self.max_angular_speed = float(max_angular_speed)
         self.lidar_range = float(lidar_range)
         self.frame_skip = int(frame_skip)
+        self.stall_input = bool(stall_input)
         self.render_mode, self.camera, self.width, self.height = render_mode, camera, int(width), int(height)
         self._scene_option = mujoco.MjvOption()
         self._scene_option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = bool(show_lidar)
@@ -538,13 +579,17 @@ class DiffDriveNavEnv(gym.Env):
         model.site_size[model.site("goal").id][0] = self.goal_radius
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        low = np.concatenate([np.zeros(self.num_rays), [0.0, -1.0, -1.0, -MAX_SPEED_OBS, -MAX_YAW_RATE_OBS]])
-        high = np.concatenate([np.ones(self.num_rays), [MAX_GOAL_DISTANCE, 1.0, 1.0, MAX_SPEED_OBS, MAX_YAW_RATE_OBS]])
+        extra_low, extra_high = ([0.0], [1.0]) if self.stall_input else ([], [])
+        low = np.concatenate([np.zeros(self.num_rays), [0.0, -1.0, -1.0, -MAX_SPEED_OBS, -MAX_YAW_RATE_OBS],
+                              extra_low])
+        high = np.concatenate([np.ones(self.num_rays), [MAX_GOAL_DISTANCE, 1.0, 1.0, MAX_SPEED_OBS, MAX_YAW_RATE_OBS],
+                               extra_high])
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
         self.layout: Layout | None = None
         self._steps = 0
         self._goal_distance = 0.0
+        self._stall = StallCounter(1)
         self._renderer = None
 
     # -- state ------------------------------------------------------------------------------
@@ -570,15 +615,21 @@ class DiffDriveNavEnv(gym.Env):
         return origins, origins + self.lidar_ranges()[:, None] * directions
 
     def _observations(self, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
-                      goals: np.ndarray) -> np.ndarray:
-        """(N, nq), (N, nv), (N, nsensordata) of N simulations, (N, 2) goals -> (N, obs size) observations."""
+                      goals: np.ndarray, stalled: np.ndarray) -> np.ndarray:
+        """(N, nq), (N, nv), (N, nsensordata) of N simulations, (N, 2) goals, (N,) stalled fractions
+        -> (N, obs size) observations (``stalled`` is left out without ``stall_input``)."""
         return navigation_observations(qpos[:, self._robot_qpos:self._robot_qpos + 7],
                                        qvel[:, self._robot_qvel:self._robot_qvel + 6],
-                                       sensordata[:, self._lidar_adr], goals, self.lidar_range)
+                                       sensordata[:, self._lidar_adr], goals, self.lidar_range,
+                                       stalled if self.stall_input else None)
+
+    def _xy(self, qpos: np.ndarray) -> np.ndarray:
+        """(N, nq) -> (N, 2) the robots' positions (m)."""
+        return qpos[:, self._robot_qpos:self._robot_qpos + 2]
 
     def _observation(self) -> np.ndarray:
         return self._observations(self.data.qpos[None], self.data.qvel[None], self.data.sensordata[None],
-                                  np.asarray(self.layout.goal)[None])[0]
+                                  np.asarray(self.layout.goal)[None], self._stall.fraction())[0]
 
     def _collided(self, sensordata: np.ndarray) -> np.ndarray:
         # The bitmasks let the bumper touch only obstacles and walls: any bumper contact is a collision.
@@ -651,6 +702,7 @@ class DiffDriveNavEnv(gym.Env):
         self.layout = layout if layout is not None else sample_layout(self._capsules, self.level, self.np_random)
         self._apply_layout(self.layout)
         self._steps = 0
+        self._stall.reset(self._xy(self.data.qpos[None]))
         obs = self._observation()
         self._goal_distance = float(obs[self.num_rays])
         return obs, {"goal_distance": self._goal_distance}
@@ -670,6 +722,7 @@ class DiffDriveNavEnv(gym.Env):
         self.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         mujoco.mj_forward(self.model, self.data)
         self._steps += 1
+        self._stall.update(self._xy(self.data.qpos[None]))
 
         obs = self._observation()
         reward, terminated, truncated, info = self._outcomes(obs[None], np.array([self._goal_distance]),
@@ -734,6 +787,7 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self._goals = np.zeros((self.num_envs, 2))
         self._goal_distance = np.zeros(self.num_envs)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._stall = StallCounter(self.num_envs)
 
     def _reset_envs(self, ids: np.ndarray) -> None:
         """Draw new layouts for sub-envs ``ids`` (each with its own generator) and put them in place."""
@@ -746,13 +800,14 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
             self._goals[i] = layout.goal
         self.batch.forward(ids)
         self._steps[ids] = 0
+        self._stall.reset(self.env._xy(self._qpos[ids]), ids)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         self._check_reset_options(options)
         self._seed_generators(seed)
         self.layouts = [None] * self.num_envs
         self._reset_envs(np.arange(self.num_envs))
-        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals)
+        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals, self._stall.fraction())
         self._goal_distance = obs[:, self.env.num_rays].astype(np.float64)
         return obs, {"goal_distance": self._goal_distance.copy()}
 
@@ -768,8 +823,9 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self._disable[:] = self._disable.astype(np.int64) & ~sensor_bit
         self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
         self._steps += 1
+        self._stall.update(self.env._xy(self._qpos))
 
-        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals)
+        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals, self._stall.fraction())
         reward, terminated, truncated, info = self.env._outcomes(obs, self._goal_distance, self._sensordata,
                                                                  self._steps)
         self._goal_distance = info["goal_distance"].copy()
@@ -781,7 +837,7 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
             self._add_final(obs, info, mask)
             self._reset_envs(ended)
             fresh = self.env._observations(self._qpos[ended], self._qvel[ended], self._sensordata[ended],
-                                           self._goals[ended])
+                                           self._goals[ended], self._stall.fraction()[ended])
             obs[ended] = fresh
             self._goal_distance[ended] = fresh[:, self.env.num_rays]
         return obs, reward, terminated, truncated, info
