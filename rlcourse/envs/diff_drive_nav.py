@@ -438,9 +438,9 @@ class DiffDriveNavEnv(gym.Env):
     Ranges are measured from the robot's centre, so the robot touches something when a ray
     reads about 0.17 m (0.0425 of the default 4 m range). Entries 0-35 are `/scan`, 36-38
     come from the goal and the robot's pose (`/odom` plus the goal), 39-40 are `/odom`'s twist,
-    and 41 (with `stall_input=True`) is counted from `/odom`'s position (see `StallCounter`): without it, a robot that
-    stands still in a dead end sees the same observation step after step, and a policy with
-    no memory repeats the same action forever.
+    and 41 (with `stall_input=True`) is counted from `/odom`'s position (see `StallCounter`).
+    Without 41, a robot that stands still in a dead end sees the same observation step after
+    step, and a policy with no memory repeats the same action forever.
     The bearing is given as cos and sin so that it has no jump at +-180 degrees.
 
     ## Rewards
