@@ -8,9 +8,13 @@ leaves a half-written checkpoint where a good one was.
 
 from __future__ import annotations
 
+import contextlib
+import glob
 import io
 import os
 import tempfile
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 
@@ -18,22 +22,60 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, unreadable, or does not fit the model."""
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temp file in the same folder, fsync, rename)."""
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to; on success it is renamed onto ``path``.
+
+    Example: ``with atomic_path("clip.mp4") as tmp: write_video(tmp, frames)``. If the block
+    raises, ``path`` keeps what it held and the temporary file is removed. The temporary name
+    keeps ``path``'s suffix (tools such as ffmpeg pick the format from it) and the writer's
+    process id, so leftovers of a writer that was killed (which no ``finally`` can remove) are
+    recognised and deleted at the next write to the same name.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    _remove_leftover_temp_files(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-{os.getpid()}-", suffix=path.suffix)
+    os.close(fd)
+    tmp = Path(tmp)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
+        yield tmp
+        with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)  # mkstemp makes files private; these are ordinary files
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temp file in the same folder, fsync, rename)."""
+    path = Path(path)
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"atomic_write_bytes writes bytes, got {type(data).__name__}")
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
     return path
+
+
+def _remove_leftover_temp_files(path: Path) -> None:
+    """Delete ``.<name>.tmp-<pid>-*`` files beside ``path`` whose writing process no longer runs."""
+    for leftover in path.parent.glob(f".{glob.escape(path.name)}.tmp-*"):
+        pid = leftover.name[len(path.name) + 6:].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _process_runs(int(pid), leftover):
+            leftover.unlink(missing_ok=True)
+
+
+def _process_runs(pid: int, leftover: Path) -> bool:
+    if os.name == "nt":  # os.kill would end the process there: call a day-old file a leftover
+        return time.time() - leftover.stat().st_mtime < 24 * 3600
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # it runs (as another user), or we cannot tell: keep its file
+    return True
 
 
 def save_checkpoint(module_or_state, path: str | Path) -> Path:
@@ -68,6 +110,13 @@ def load_checkpoint(path: str | Path, into=None):
             f"{path} is not a readable weights-only checkpoint ({type(error).__name__}: {str(error)[:200]}). "
             "It may be corrupted or truncated: delete it and train again."
         ) from None
+    if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor)
+                                              for k, v in state.items()):
+        kind = type(state).__name__ if not isinstance(state, dict) else "dict with entries that are not named tensors"
+        raise CheckpointError(
+            f"{path} holds a {kind}, not a checkpoint (a dict of named tensors, as save_checkpoint writes): "
+            "check the path, or save weights with rlcourse.save_checkpoint(module, path)."
+        )
     if into is not None:
         expected = into.state_dict()
         missing = sorted(set(expected) - set(state))

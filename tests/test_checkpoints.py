@@ -44,3 +44,31 @@ def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
         atomic_write_bytes(path, object())  # cannot be written
     assert path.read_bytes() == b"good"
     assert [p.name for p in tmp_path.iterdir()] == ["x.bin"]  # no temp file left behind
+
+
+def test_a_killed_writers_temp_file_is_removed_at_the_next_write(tmp_path):
+    import subprocess
+    import sys
+
+    finished = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(finished.stdout)  # a process that has ended, as a killed writer has
+    path = atomic_write_bytes(tmp_path / "net.pt", b"old")
+    leftover = tmp_path / f".net.pt.tmp-{dead_pid}-abc123.pt"
+    leftover.write_bytes(b"half a checkpoint")
+    running = tmp_path / f".net.pt.tmp-{1}-def456.pt"  # pid 1 always runs
+    running.write_bytes(b"another writer, still at work")
+    other = tmp_path / f".other.pt.tmp-{dead_pid}-xyz.pt"  # another file's: not ours to clean
+    other.write_bytes(b"x")
+
+    atomic_write_bytes(path, b"new")
+    assert path.read_bytes() == b"new"
+    assert not leftover.exists()
+    assert running.exists() and other.exists()
+
+
+def test_a_file_that_holds_no_state_dict_is_a_clear_error(tmp_path):
+    for name, content in [("tensor.pt", torch.zeros(3)), ("list.pt", [torch.zeros(1)]),
+                          ("numbers.pt", {"a": 1.0})]:
+        torch.save(content, tmp_path / name)
+        with pytest.raises(CheckpointError, match="not a checkpoint"):
+            load_checkpoint(tmp_path / name)
