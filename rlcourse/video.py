@@ -19,6 +19,7 @@ import imageio_ffmpeg
 import mediapy
 import numpy as np
 
+from rlcourse.checkpoints import atomic_path
 from rlcourse.gl_backend import rendering_help
 
 # mediapy needs an ffmpeg binary; imageio-ffmpeg ships one, so no system ffmpeg is needed.
@@ -147,19 +148,31 @@ def show_videos(clips: Mapping[str, Sequence[np.ndarray]], *, fps: float = 30,
 
 
 def save_video(frames: Sequence[np.ndarray], path: str | Path, *, fps: float = 30) -> Path:
-    """Write frames to an mp4 file and return its path."""
+    """Write frames to an mp4 file atomically and return its path.
+
+    The frames are checked first, and the video is written to a temporary file beside ``path``
+    that replaces it only once complete: a failed save leaves the video that was there before.
+    """
     _check_frames(frames, str(path))
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mediapy.write_video(path, frames, fps=fps)
+    with atomic_path(path) as tmp:
+        mediapy.write_video(tmp, frames, fps=fps)
     return path
 
 
 def _check_frames(frames: Sequence[np.ndarray], name: str) -> None:
+    """Every frame (height, width, 3) uint8, all of one size, or a ValueError that says which one is not."""
     if len(frames) == 0:
         raise ValueError(f"{name}: no frames to show (the rollout produced none).")
     first = np.asarray(frames[0])
-    if first.ndim != 3 or first.shape[2] not in (3, 4) or first.dtype != np.uint8:
+    if first.ndim != 3 or first.shape[2] != 3 or first.dtype != np.uint8:
+        hint = " (RGBA: drop the alpha channel with frame[..., :3])" if first.ndim == 3 and first.shape[2] == 4 else ""
         raise ValueError(
-            f"{name}: frames must be (height, width, 3) uint8 images, got shape {first.shape} dtype {first.dtype}."
+            f"{name}: frames must be (height, width, 3) uint8 images, got shape {first.shape} dtype {first.dtype}"
+            f"{hint}."
         )
+    for index, frame in enumerate(frames):
+        shape, dtype = np.shape(frame), getattr(frame, "dtype", None)
+        if shape != first.shape or dtype != first.dtype:
+            raise ValueError(f"{name}: frame {index} has shape {shape} dtype {dtype}, frame 0 has {first.shape} "
+                             f"{first.dtype}: every frame of a video must have the same size.")

@@ -51,3 +51,33 @@ def test_a_short_clip_is_small(tmp_path):
         frame[100:140, 5 * i:5 * i + 40] = (200, 50, 50)
     path = save_video(frames, tmp_path / "clip.mp4", fps=30)
     assert 0 < path.stat().st_size < 150_000
+
+
+def test_a_failed_save_leaves_the_good_video_in_place(tmp_path):
+    good = [np.full((48, 64, 3), 10 * i, np.uint8) for i in range(20)]
+    path = save_video(good, tmp_path / "clip.mp4", fps=10)
+    size = path.stat().st_size
+    mixed = good[:5] + [np.zeros((32, 32, 3), np.uint8)]
+    with pytest.raises(ValueError, match="frame 5 has shape"):
+        save_video(mixed, path)
+    with pytest.raises(ValueError, match="alpha channel"):
+        save_video([np.zeros((48, 64, 4), np.uint8)] * 3, path)
+    assert path.stat().st_size == size
+    assert [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]  # no temporary file left
+
+
+def test_a_save_that_fails_inside_ffmpeg_leaves_the_old_file(tmp_path, monkeypatch):
+    import mediapy
+
+    path = save_video([np.zeros((48, 64, 3), np.uint8)] * 5, tmp_path / "clip.mp4")
+    before = path.read_bytes()
+
+    def half_written(tmp, frames, fps):
+        tmp.write_bytes(b"261 bytes of a broken video")
+        raise RuntimeError("ffmpeg failed")
+
+    monkeypatch.setattr(mediapy, "write_video", half_written)
+    with pytest.raises(RuntimeError):
+        save_video([np.zeros((48, 64, 3), np.uint8)] * 5, path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]
