@@ -10,6 +10,11 @@ os.environ["RLCOURSE_QUICK"] = "1"
 # Tiny networks: one thread each is faster than two fighting over a busy machine's cores
 # (set before torch loads, here and in the notebook kernels, which inherit it).
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-# Results of test runs go to a scratch folder, never to results/ (the benchmark's).
-os.environ.setdefault("RLCOURSE_RESULTS_DIR", os.path.join(os.path.dirname(__file__), "runs", "test_results"))
+# Results of test runs go to a scratch folder, never to results/ (the benchmark's), even when the
+# shell that started pytest exports RLCOURSE_RESULTS_DIR.
+os.environ["RLCOURSE_RESULTS_DIR"] = os.path.join(os.path.dirname(__file__), "runs", "test_results")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+# rlcourse picks MuJoCo's headless OpenGL backend only if it loads before mujoco: import it
+# first, so that a test module that imports mujoco at its top renders when run on its own too.
+import rlcourse  # noqa: E402,F401

@@ -24,7 +24,7 @@ from rlcourse.exercises import check, exercise  # noqa: E402
 from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
 from rlcourse.paths import runs_dir  # noqa: E402
 from rlcourse.progress import progress_bar  # noqa: E402
-from rlcourse.results import Stopwatch, record_result  # noqa: E402
+from rlcourse.results import ResultsError, Stopwatch, record_result  # noqa: E402
 
 
 def __getattr__(name):

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from rlcourse.checkpoints import atomic_write_bytes
 from rlcourse.paths import REPO_ROOT, runs_dir
-from rlcourse.results import RESULTS_VARIABLE, read_results
+from rlcourse.results import RESULTS_VARIABLE, ResultsError, read_results
 
 README_BEGIN = "<!-- results table: written by python -m rlcourse.bench --readme -->"
 README_END = "<!-- end of results table -->"
@@ -118,9 +118,10 @@ def lesson_summaries(records: list[dict]) -> dict[str, dict]:
 
 def _seed_summary(values: dict[int, object]) -> dict:
     """{seed: value} -> {"per_seed": ..., "median", "min", "max"} (the last three only when all are numbers)."""
-    numbers = [v for v in values.values() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    present = [v for v in values.values() if v is not None]  # null: a metric that was not a finite number
+    numbers = [v for v in present if isinstance(v, (int, float)) and not isinstance(v, bool)]
     out: dict = {"per_seed": {str(seed): value for seed, value in values.items()}}
-    if len(numbers) == len(values):
+    if numbers and len(numbers) == len(present):
         out.update(median=statistics.median(numbers), min=min(numbers), max=max(numbers))
     return out
 
@@ -136,6 +137,9 @@ def write_summaries(records: list[dict], results_dir: Path) -> list[Path]:
 
 
 def _median_range(values: list, unit: str = "", integer: bool = False) -> str:
+    values = [v for v in values if v is not None]  # null: a metric that was not a finite number
+    if not values:
+        return "n/a"
     numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if not numbers:
         return ", ".join(map(str, values))
@@ -181,7 +185,11 @@ def main(argv: list[str] | None = None) -> int:
 
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
             list(pool.map(run, runs))
-    records = read_results(args.results_dir)
+    try:
+        records = read_results(args.results_dir)
+    except ResultsError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     table = results_table(records)
     print(table)
     write_summaries(records, args.results_dir)

@@ -40,8 +40,25 @@ def budget(*, quick: T, full: T) -> T:
     """The full budget normally, the quick one in quick mode.
 
     Example: ``TRAIN_STEPS = rlcourse.budget(quick=5_000, full=500_000)``.
+
+    The first call also checks the results folder (``RLCOURSE_RESULTS_DIR``), so that a lesson
+    whose record could not be written stops in its parameters cell, not after its training.
     """
-    return quick if is_quick() else full
+    quick_mode = is_quick()
+    _check_results_dir_once()
+    return quick if quick_mode else full
+
+
+_checked_results_dirs: set[str | None] = set()
+
+
+def _check_results_dir_once() -> None:
+    from rlcourse.results import RESULTS_VARIABLE, results_dir  # results imports this module
+
+    value = os.environ.get(RESULTS_VARIABLE)
+    if value not in _checked_results_dirs:
+        results_dir()  # raises ResultsError naming the variable and the fix
+        _checked_results_dirs.add(value)
 
 
 def training_seed(default: int = 0) -> int:
@@ -50,9 +67,13 @@ def training_seed(default: int = 0) -> int:
     if not value:
         return default
     try:
-        return int(value)
+        seed = int(value)
     except ValueError:
-        raise ValueError(f"{SEED_VARIABLE}={value!r} is not an integer seed.") from None
+        seed = -1
+    if seed < 0:
+        raise ValueError(f"{SEED_VARIABLE}={value!r} is not a non-negative integer seed: set it to 0, 1, 2, ... "
+                         "or unset it.")
+    return seed
 
 
 def seed_everything(seed: int) -> np.random.Generator:

@@ -3,14 +3,18 @@
 A lesson ends with ``rlcourse.record_result("01", score=..., env_steps=..., wall_time_s=...)``.
 The record goes to ``RLCOURSE_RESULTS_DIR`` when set (the benchmark sets it to ``results/``)
 and otherwise to ``runs/results/``, so a learner's or a test's run never overwrites the
-committed benchmark numbers.
+committed benchmark numbers. A quick-mode record is named ``NN_seed<S>_quick.json``, so it never
+replaces a full-budget one, and it never goes into the repository's ``results/`` at all.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import platform
+import tempfile
 import time
 from datetime import datetime, timezone
 from importlib import metadata
@@ -18,16 +22,40 @@ from pathlib import Path
 
 from rlcourse.budgets import is_quick, training_seed
 from rlcourse.checkpoints import atomic_write_bytes
-from rlcourse.paths import runs_dir
+from rlcourse.paths import REPO_ROOT, runs_dir
 
 RESULTS_VARIABLE = "RLCOURSE_RESULTS_DIR"
 PACKAGES = ("rlcourse", "numpy", "torch", "mujoco", "gymnasium", "rerun-sdk", "ale-py")
 
 
+# The benchmark's own records, committed with the course: only full-budget runs go here.
+BENCHMARK_RESULTS = REPO_ROOT / "results"
+RECORD_FIELDS = ("lesson", "seed", "env_steps", "wall_time_s", "metrics")
+
+
+class ResultsError(RuntimeError):
+    """The results folder cannot be used, or a record in it cannot be read."""
+
+
 def results_dir() -> Path:
+    """The folder records go to (``RLCOURSE_RESULTS_DIR``, else ``runs/results/``), created and checked writable.
+
+    Raises:
+        ResultsError: the variable names a file, or a folder that cannot be made or written to.
+    """
     value = os.environ.get(RESULTS_VARIABLE)
     path = Path(value) if value else runs_dir("results")
-    path.mkdir(parents=True, exist_ok=True)
+    where = f"{RESULTS_VARIABLE}={value!r}" if value else f"the results folder {path}"
+    fix = f"point {RESULTS_VARIABLE} to a folder you can write to, or unset it (records then go to runs/results/)"
+    if path.exists() and not path.is_dir():
+        raise ResultsError(f"{where} is a file, not a folder: {fix}.")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as error:
+        raise ResultsError(f"{where} cannot be written to ({type(error).__name__}: {error.strerror or error}): "
+                           f"{fix}.") from None
     return path
 
 
@@ -35,37 +63,72 @@ def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int 
                   **metrics: float) -> Path:
     """Write ``<results dir>/<lesson>_seed<seed>.json`` and return its path.
 
+    In quick mode the file is ``<lesson>_seed<seed>_quick.json`` instead, and when the results
+    folder is the repository's ``results/`` (the benchmark's) it goes to ``runs/results/``: a
+    quick run never replaces a full-budget record. A metric that is NaN or infinite (a crashed
+    flight's position error, say) is recorded as null, with a printed note.
+
     Args:
         lesson: the lesson number as text, e.g. ``"01"``.
         env_steps: environment steps the training used.
         wall_time_s: seconds of wall time the training took.
-        seed: the training seed (default: :func:`rlcourse.training_seed`).
+        seed: the training seed (default: :func:`rlcourse.training_seed`), a non-negative integer.
         metrics: the headline numbers (``score=...``, ``success_rate=...``); JSON numbers or text.
     """
-    if not lesson.isdigit():
+    if not isinstance(lesson, str) or not lesson.isdigit():
         raise ValueError(f"lesson must be the lesson number as text, like '01', got {lesson!r}")
     seed = training_seed() if seed is None else seed
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, like 0, got {seed!r}")
+    seed = int(seed)
+    values = {name: _json_value(name, value) for name, value in metrics.items()}
+    not_finite = [name for name, value in values.items() if isinstance(value, float) and not math.isfinite(value)]
+    if not_finite:
+        print(f"Note: {', '.join(f'{n}={values[n]}' for n in not_finite)} recorded as null (not a finite number).",
+              flush=True)
+        values.update({name: None for name in not_finite})
+    quick = is_quick()
     record = {
         "lesson": lesson,
         "seed": seed,
-        "quick_mode": is_quick(),
+        "quick_mode": quick,
         "env_steps": int(env_steps),
         "wall_time_s": round(float(wall_time_s), 2),
-        "metrics": {name: _json_value(name, value) for name, value in metrics.items()},
+        "metrics": values,
         "versions": _versions(),
         "machine": _machine(),
         "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
-    path = results_dir() / f"{lesson}_seed{seed}.json"
-    atomic_write_bytes(path, (json.dumps(record, indent=2) + "\n").encode())
+    directory = results_dir()
+    if quick and directory.resolve() == BENCHMARK_RESULTS.resolve():
+        directory = runs_dir("results")
+        print(f"Note: quick mode, so this record goes to {directory}, not to results/ (the benchmark's "
+              "full-budget records).", flush=True)
+    path = directory / f"{lesson}_seed{seed}{'_quick' if quick else ''}.json"
+    atomic_write_bytes(path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())
     return path
 
 
 def read_results(directory: Path | None = None) -> list[dict]:
-    """All result records in ``directory`` (default: the results dir), sorted by lesson and seed."""
+    """All result records in ``directory`` (default: the results dir), sorted by lesson and seed.
+
+    Raises:
+        ResultsError: a record that is not JSON or lacks a field, naming the file.
+    """
     directory = results_dir() if directory is None else Path(directory)
-    records = [json.loads(p.read_text()) for p in sorted(directory.glob("*_seed*.json"))]
-    return sorted(records, key=lambda r: (r["lesson"], r["seed"]))
+    records = []
+    for path in sorted(directory.glob("*_seed*.json")):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise ResultsError(f"{path} is not a readable result record ({type(error).__name__}: {error}): "
+                               "run that lesson and seed again, or delete the file.") from None
+        missing = [name for name in RECORD_FIELDS if not isinstance(record, dict) or name not in record]
+        if missing:
+            raise ResultsError(f"{path} is not a result record: it has no {', '.join(missing)}. "
+                               "Run that lesson and seed again, or delete the file.")
+        records.append(record)
+    return sorted(records, key=lambda r: (r["lesson"], r["seed"], bool(r.get("quick_mode"))))
 
 
 class Stopwatch:

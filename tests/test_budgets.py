@@ -29,7 +29,7 @@ def test_training_seed_reads_the_benchmark_variable(monkeypatch):
     monkeypatch.setenv("RLCOURSE_SEED", "3")
     assert rlcourse.training_seed(default=7) == 3
     monkeypatch.setenv("RLCOURSE_SEED", "three")
-    with pytest.raises(ValueError, match="not an integer"):
+    with pytest.raises(ValueError, match="not a non-negative integer"):
         rlcourse.training_seed()
 
 

@@ -1,4 +1,5 @@
 import json
+import os
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from rlcourse.results import read_results
 def test_a_record_holds_metrics_versions_and_machine(tmp_path, monkeypatch):
     monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
     monkeypatch.setenv("RLCOURSE_SEED", "2")
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
     path = rlcourse.record_result("01", env_steps=1234, wall_time_s=5.5, score=np.float32(3.5), note="ok")
     assert path.name == "01_seed2.json"
     record = json.loads(path.read_text())
@@ -69,3 +71,108 @@ def test_readme_table_is_replaced_between_markers(tmp_path):
     readme.write_text(f"intro\n{README_BEGIN}\nold\n{README_END}\nrest\n")
     update_readme("| new |", readme)
     assert readme.read_text() == f"intro\n{README_BEGIN}\n| new |\n{README_END}\nrest\n"
+
+
+# ---- records are never lost or replaced by quick runs, and bad input is a clear error ------------
+def test_a_quick_record_never_replaces_a_full_budget_one(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.setenv("RLCOURSE_QUICK", "0")
+    full = rlcourse.record_result("00", env_steps=1000, wall_time_s=60, seed=0, score=900.0)
+    monkeypatch.setenv("RLCOURSE_QUICK", "1")
+    quick = rlcourse.record_result("00", env_steps=1, wall_time_s=1, seed=0, score=0)
+    assert quick != full and quick.name == "00_seed0_quick.json"
+    assert json.loads(full.read_text())["metrics"] == {"score": 900.0}
+    assert "| 00 | score: 900 | 60 s | 1,000 | 0 |" in results_table(read_results(tmp_path))
+
+
+def test_quick_records_never_go_into_the_benchmarks_results_folder(tmp_path, monkeypatch, capsys):
+    from rlcourse import results
+
+    benchmark = tmp_path / "results"
+    benchmark.mkdir()
+    monkeypatch.setattr(results, "BENCHMARK_RESULTS", benchmark)
+    monkeypatch.setenv("RLCOURSE_RUNS_DIR", str(tmp_path / "runs"))
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(benchmark))
+    monkeypatch.setenv("RLCOURSE_QUICK", "1")
+    path = rlcourse.record_result("00", env_steps=1, wall_time_s=1, seed=0, score=0)
+    assert list(benchmark.iterdir()) == []
+    assert path.parent == tmp_path / "runs" / "results"
+    assert "not to results/" in capsys.readouterr().out
+
+
+def test_the_test_configuration_keeps_results_out_of_results():
+    from rlcourse.paths import REPO_ROOT
+
+    # conftest.py sets the folder outright, whatever the shell that started pytest exported.
+    assert os.environ["RLCOURSE_RESULTS_DIR"] == str(REPO_ROOT / "runs" / "test_results")
+
+
+@pytest.mark.parametrize("kind", ["file", "unwritable"])
+def test_a_bad_results_folder_fails_at_the_first_budget_not_after_training(tmp_path, monkeypatch, kind):
+    if kind == "file":
+        target = tmp_path / "a_file"
+        target.write_text("x")
+    else:
+        target = tmp_path / "locked"
+        target.mkdir()
+        target.chmod(0o500)
+        if os.geteuid() == 0:  # root writes anywhere: make the write fail as it does for a learner
+
+            def refuse(*args, **kwargs):
+                raise PermissionError(13, "Permission denied")
+
+            from rlcourse import results
+            monkeypatch.setattr(results.tempfile, "TemporaryFile", refuse)
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(target))
+    with pytest.raises(rlcourse.ResultsError, match="RLCOURSE_RESULTS_DIR=.*(is a file|cannot be written)"):
+        rlcourse.budget(quick=1, full=2)
+
+
+def test_a_results_folder_inside_a_file_is_a_clear_error(tmp_path, monkeypatch):
+    (tmp_path / "a_file").write_text("x")
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path / "a_file" / "results"))
+    with pytest.raises(rlcourse.ResultsError, match="cannot be written to.*unset it"):
+        rlcourse.budget(quick=1, full=2)
+
+
+def test_nan_and_infinite_metrics_are_recorded_as_null(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    rlcourse.record_result("02", env_steps=1, wall_time_s=1, seed=0, error_m=float("inf"), q=np.float32("nan"), ok=1.5)
+    rlcourse.record_result("02", env_steps=1, wall_time_s=1, seed=1, error_m=0.5, q=float("nan"), ok=2.5)
+    assert "error_m=inf" in capsys.readouterr().out
+    text = (tmp_path / "02_seed0.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text)["metrics"] == {"error_m": None, "q": None, "ok": 1.5}
+    table = results_table(read_results(tmp_path))
+    assert "error_m: 0.5<br>ok: 2 (1.5 to 2.5)<br>q: n/a" in table
+    [summary] = write_summaries(read_results(tmp_path), tmp_path)
+    assert json.loads(summary.read_text())["metrics"]["error_m"]["median"] == 0.5
+
+
+@pytest.mark.parametrize("seed", ["../../x", -3, 1.5, True, "0"])
+def test_a_seed_that_is_not_a_non_negative_integer_is_refused(tmp_path, monkeypatch, seed):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        rlcourse.record_result("01", env_steps=1, wall_time_s=1, seed=seed, score=1)
+    assert list(tmp_path.iterdir()) == [] and not (tmp_path.parent.parent / "x_seed.json").exists()
+
+
+def test_a_negative_seed_variable_is_refused(monkeypatch):
+    monkeypatch.setenv("RLCOURSE_SEED", "-1")
+    with pytest.raises(ValueError, match="RLCOURSE_SEED='-1' is not a non-negative integer"):
+        rlcourse.training_seed()
+
+
+@pytest.mark.parametrize("content,message", [('{"lesson": "01", "seed"', "not a readable result record"),
+                                             ('{"lesson": "01", "seed": 0}', "has no env_steps, wall_time_s, metrics"),
+                                             ('[1, 2]', "has no lesson")])
+def test_table_only_names_a_damaged_record(tmp_path, monkeypatch, capsys, content, message):
+    from rlcourse.bench import main
+
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    rlcourse.record_result("01", env_steps=1, wall_time_s=1, seed=0, score=1)  # a good record beside the bad one
+    (tmp_path / "01_seed1.json").write_text(content)
+    assert main(["--table-only", "--results-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "01_seed1.json" in err and message in err
