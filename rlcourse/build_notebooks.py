@@ -4,6 +4,7 @@ Usage::
 
     python -m rlcourse.build_notebooks          # write notebooks/NN_name.ipynb from solutions/
     python -m rlcourse.build_notebooks --check  # exit 1 if notebooks/ is not what it would write
+    python -m rlcourse.build_notebooks --force  # also replace notebooks you edited (a copy is kept)
 
 In a solution notebook, the lines between ``# BEGIN SOLUTION`` and ``# END SOLUTION`` (inside
 a function body) become::
@@ -11,22 +12,37 @@ a function body) become::
     # YOUR CODE HERE
     raise NotImplementedError
 
-indented like the markers. Outputs and execution counts are dropped from the result.
+indented like the markers. Outputs and execution counts are dropped from the result. A line
+that looks like a marker but is not exactly one (``# BEGIN SOLUTIONS``, ``#END SOLUTION``) is an
+error, so a mistyped pair can never copy a solution into notebooks/.
+
+The generator never destroys a learner's work. Each notebook it writes carries, in its metadata,
+a fingerprint of its cells' sources; a notebook whose sources no longer match (a learner wrote
+exercises in it) is left as it is unless ``--force`` is given, and then a copy is kept in
+``runs/kept_notebooks/`` first. Files are written atomically.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
+import re
+import shutil
 import sys
+from datetime import datetime
 from pathlib import Path
 
 import nbformat
 
-from rlcourse.paths import REPO_ROOT
+from rlcourse.checkpoints import atomic_write_bytes
+from rlcourse.paths import REPO_ROOT, runs_dir
 
 BEGIN = "# BEGIN SOLUTION"
 END = "# END SOLUTION"
 STUB = ("# YOUR CODE HERE", "raise NotImplementedError")
+# A comment line that names a solution marker: anything of this shape must be exactly BEGIN or END.
+MARKER_LIKE = re.compile(r"#\s*(begin|end)\b.*\bsolution", re.IGNORECASE)
 
 
 class SolutionMarkerError(ValueError):
@@ -52,6 +68,9 @@ def strip_solutions(source: str, where: str = "cell") -> str:
             if inside_since is None:
                 raise SolutionMarkerError(f"{where}, line {number}: {END} without {BEGIN}")
             inside_since = None
+        elif MARKER_LIKE.match(stripped):
+            raise SolutionMarkerError(f"{where}, line {number}: {stripped!r} looks like a solution marker but is not "
+                                      f"one: write exactly {BEGIN!r} and {END!r}")
         elif inside_since is None:
             out.append(line)
     if inside_since is not None:
@@ -68,7 +87,33 @@ def student_notebook(solution: nbformat.NotebookNode, name: str = "notebook") ->
             cell.outputs = []
             cell.execution_count = None
     notebook.metadata.pop("widgets", None)
+    notebook.metadata["rlcourse"] = {"generated_from": f"solutions/{Path(name).name}",
+                                     "sources_sha256": sources_fingerprint(notebook)}
     return notebook
+
+
+def sources_fingerprint(notebook: nbformat.NotebookNode) -> str:
+    """A hash of every cell's type and source: what a learner changes when they write in a notebook."""
+    cells = [[cell.cell_type, cell.source] for cell in notebook.cells]
+    return hashlib.sha256(json.dumps(cells).encode()).hexdigest()
+
+
+def has_learner_edits(path: Path, expected_text: str) -> bool:
+    """True when the notebook at ``path`` holds sources the generator did not write (a learner's work).
+
+    A notebook the generator wrote is recognised by its fingerprint (outputs do not count: they
+    come back when the cells run). One without a fingerprint, or that does not load, counts as
+    edited unless its sources are those of ``expected_text``.
+    """
+    try:
+        current = nbformat.reads(path.read_text(), as_version=4)
+    except Exception:
+        return True
+    recorded = current.metadata.get("rlcourse", {}).get("sources_sha256")
+    fingerprint = sources_fingerprint(current)
+    if recorded is not None and fingerprint == recorded:
+        return False
+    return fingerprint != sources_fingerprint(nbformat.reads(expected_text, as_version=4))
 
 
 def render(notebook: nbformat.NotebookNode) -> str:
@@ -94,26 +139,57 @@ def stale_notebooks(root: Path = REPO_ROOT) -> list[str]:
     return problems
 
 
+def write_notebooks(root: Path = REPO_ROOT, force: bool = False) -> list[str]:
+    """Write notebooks/ from solutions/, never over a learner's edits unless ``force``; return what it did.
+
+    Returns:
+        One line per notebook written, kept or replaced (with where the learner's copy went).
+    """
+    (root / "notebooks").mkdir(exist_ok=True)
+    done = []
+    for path, text in expected_notebooks(root).items():
+        name = path.relative_to(root)
+        if path.is_file() and path.read_text() == text:
+            continue
+        if path.is_file() and has_learner_edits(path, text):
+            if not force:
+                done.append(f"kept {name}: it holds your edits. Its new version was not written; run again "
+                            f"with --force to write it (a copy of yours is kept in runs/kept_notebooks/ first).")
+                continue
+            stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+            copy = runs_dir("kept_notebooks") / f"{path.stem}-{stamp}{path.suffix}"
+            shutil.copy2(path, copy)
+            atomic_write_bytes(path, text.encode())
+            done.append(f"wrote {name}; your edited copy is in {copy}")
+            continue
+        atomic_write_bytes(path, text.encode())
+        done.append(f"wrote {name}")
+    return done
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rlcourse.build_notebooks", description=__doc__.split("\n")[0])
     parser.add_argument("--check", action="store_true", help="only check that notebooks/ is up to date")
+    parser.add_argument("--force", action="store_true",
+                        help="also replace notebooks that hold your edits (each is copied to runs/kept_notebooks/ first)")
     args = parser.parse_args(argv)
-    if args.check:
-        problems = stale_notebooks()
-        for problem in problems:
-            print(problem)
-        if problems:
-            print("Run `python -m rlcourse.build_notebooks` to regenerate notebooks/ from solutions/.")
-            return 1
-        print("notebooks/ is up to date with solutions/.")
-        return 0
-    (REPO_ROOT / "notebooks").mkdir(exist_ok=True)
-    for path, text in expected_notebooks().items():
-        if not path.is_file() or path.read_text() != text:
-            path.write_text(text)
-            print(f"wrote {path.relative_to(REPO_ROOT)}")
-    return 0
-
+    try:
+        if args.check:
+            problems = stale_notebooks(REPO_ROOT)
+            for problem in problems:
+                print(problem)
+            if problems:
+                print("Run `python -m rlcourse.build_notebooks` to regenerate notebooks/ from solutions/.")
+                return 1
+            print("notebooks/ is up to date with solutions/.")
+            return 0
+        done = write_notebooks(REPO_ROOT, force=args.force)
+    except SolutionMarkerError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    for line in done:
+        print(line)
+    return 1 if any(line.startswith("kept ") for line in done) else 0
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -80,3 +80,120 @@ def test_every_lesson_has_both_notebooks():
     solutions = {p.name for p in (REPO_ROOT / "solutions").glob("*.ipynb")}
     notebooks = {p.name for p in (REPO_ROOT / "notebooks").glob("*.ipynb")}
     assert solutions and solutions == notebooks
+
+
+# ---- the generator never destroys a learner's work ----------------------------------------------
+def course(tmp_path: Path, source: str = SOURCE) -> Path:
+    """A course folder with one solution notebook, and its learner's notebook generated."""
+    from rlcourse.build_notebooks import write_notebooks
+
+    (tmp_path / "solutions").mkdir(exist_ok=True)
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("# Lesson"), nbformat.v4.new_code_cell(source)])
+    nbformat.write(nb, tmp_path / "solutions" / "09_x.ipynb")
+    write_notebooks(tmp_path)
+    return tmp_path / "notebooks" / "09_x.ipynb"
+
+
+def edit_solution(root: Path, text: str) -> None:
+    path = root / "solutions" / "09_x.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    nb.cells[0].source = text
+    nbformat.write(nb, path)
+
+
+def test_an_untouched_notebook_is_updated_when_its_solution_changes(tmp_path, monkeypatch):
+    from rlcourse.build_notebooks import write_notebooks
+
+    monkeypatch.setenv("RLCOURSE_RUNS_DIR", str(tmp_path / "runs"))
+    learner = course(tmp_path)
+    nb = nbformat.read(learner, as_version=4)
+    nb.cells[1].outputs = [nbformat.v4.new_output("stream", text="ran")]  # run, not edited
+    nbformat.write(nb, learner)
+    edit_solution(tmp_path, "# Lesson, revised")
+    assert write_notebooks(tmp_path) == ["wrote notebooks/09_x.ipynb"]
+    assert nbformat.read(learner, as_version=4).cells[0].source == "# Lesson, revised"
+    assert stale_notebooks(tmp_path) == []
+
+
+def test_a_learners_edits_are_kept_and_force_keeps_a_copy(tmp_path, monkeypatch):
+    from rlcourse.build_notebooks import write_notebooks
+
+    monkeypatch.setenv("RLCOURSE_RUNS_DIR", str(tmp_path / "runs"))
+    learner = course(tmp_path)
+    nb = nbformat.read(learner, as_version=4)
+    nb.cells[1].source = nb.cells[1].source.replace("raise NotImplementedError", "return x + 1  # mine")
+    nbformat.write(nb, learner)
+    mine = learner.read_text()
+    edit_solution(tmp_path, "# Lesson, revised")
+
+    [line] = write_notebooks(tmp_path)
+    assert line.startswith("kept notebooks/09_x.ipynb") and "--force" in line
+    assert learner.read_text() == mine  # not a byte changed
+
+    [line] = write_notebooks(tmp_path, force=True)
+    [copy] = (tmp_path / "runs" / "kept_notebooks").iterdir()
+    assert copy.read_text() == mine and str(copy) in line
+    assert "# mine" not in learner.read_text() and stale_notebooks(tmp_path) == []
+
+
+def test_the_command_says_when_it_kept_a_notebook(tmp_path, monkeypatch, capsys):
+    from rlcourse import build_notebooks
+
+    monkeypatch.setenv("RLCOURSE_RUNS_DIR", str(tmp_path / "runs"))
+    monkeypatch.setattr(build_notebooks, "REPO_ROOT", tmp_path)
+    learner = course(tmp_path)
+    learner.write_text(learner.read_text().replace("raise NotImplementedError", "return 1"))
+    mine = learner.read_text()
+    edit_solution(tmp_path, "# Lesson, revised")
+    assert build_notebooks.main([]) == 1
+    assert "kept notebooks/09_x.ipynb: it holds your edits" in capsys.readouterr().out
+    assert learner.read_text() == mine
+    assert build_notebooks.main(["--force"]) == 0
+    assert "your edited copy is in" in capsys.readouterr().out
+
+
+def test_a_notebook_that_does_not_load_counts_as_the_learners(tmp_path, monkeypatch):
+    from rlcourse.build_notebooks import write_notebooks
+
+    monkeypatch.setenv("RLCOURSE_RUNS_DIR", str(tmp_path / "runs"))
+    learner = course(tmp_path)
+    learner.write_text('{"cells": [ half a notebook')
+    assert write_notebooks(tmp_path)[0].startswith("kept ")
+    assert learner.read_text() == '{"cells": [ half a notebook'
+
+
+def test_notebooks_are_written_atomically(tmp_path, monkeypatch):
+    from rlcourse import build_notebooks
+
+    learner = course(tmp_path)
+    before = learner.read_text()
+    edit_solution(tmp_path, "# Lesson, revised")
+
+    def crash(path, data):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(build_notebooks, "atomic_write_bytes", crash)
+    with pytest.raises(OSError):
+        build_notebooks.write_notebooks(tmp_path)
+    assert learner.read_text() == before
+    assert build_notebooks.atomic_write_bytes is crash  # the generator writes through the atomic helper only
+
+
+@pytest.mark.parametrize("begin,end", [("# BEGIN SOLUTIONS", "# END SOLUTIONS"), ("#BEGIN SOLUTION", "#END SOLUTION"),
+                                       ("# begin solution", "# end solution"), ("# BEGIN  SOLUTION", "# END  SOLUTION")])
+def test_mistyped_markers_are_refused_even_in_matching_pairs(begin, end):
+    source = f"def f(x):\n    {begin}\n    return x + 1  # the answer\n    {end}\n"
+    with pytest.raises(SolutionMarkerError, match="looks like a solution marker"):
+        strip_solutions(source)
+
+
+def test_a_mistyped_pair_fails_the_generator_and_the_check(tmp_path, capsys, monkeypatch):
+    from rlcourse import build_notebooks
+
+    source = "def f(x):\n    # BEGIN SOLUTIONS\n    return x + 1\n    # END SOLUTIONS\n"
+    with pytest.raises(SolutionMarkerError):
+        course(tmp_path, source)
+    monkeypatch.setattr(build_notebooks, "REPO_ROOT", tmp_path)
+    assert build_notebooks.main([]) == 2 and build_notebooks.main(["--check"]) == 2
+    assert "looks like a solution marker" in capsys.readouterr().err
+    assert not (tmp_path / "notebooks" / "09_x.ipynb").exists()
