@@ -194,3 +194,78 @@ def test_every_shipped_expert_loads_for_its_env():
         observation, _ = env.reset(seed=0)
         action = expert.policy(observation)
         assert action.shape == env.action_space.shape and env.action_space.contains(action.astype(np.float32))
+
+
+# ---- the expert-data cache and damaged experts --------------------------------------------------
+def test_cached_trajectories_round_trip_and_are_reused(tmp_path):
+    env = gym.make("InvertedPendulum-v5")
+    calls = []
+
+    def collect():
+        calls.append(1)
+        return imitation.collect_trajectories(env, lambda o: np.array([2.0]), 40, 1000, seed=3)
+
+    first = imitation.cached_trajectories(tmp_path / "data.npz", collect)
+    again = imitation.cached_trajectories(tmp_path / "data.npz", collect)
+    assert len(calls) == 1 and len(first) >= 2
+    assert rlcourse.exercises._difference(first, again, 0.0, 0.0) is None
+    assert [p.name for p in tmp_path.iterdir()] == ["data.npz"]
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "not_npz", "missing_array"])
+def test_a_cache_that_does_not_load_is_collected_again_with_a_note(tmp_path, capsys, damage):
+    env = gym.make("InvertedPendulum-v5")
+    collect = lambda: imitation.collect_trajectories(env, pendulum_expert, 30, 10, seed=0)  # noqa: E731
+    path = tmp_path / "data.npz"
+    good = imitation.save_trajectories(path, collect()).read_bytes()
+    if damage == "truncated":  # what a kill during a plain np.savez left, every time
+        path.write_bytes(good[: len(good) // 2])
+    elif damage == "empty":
+        path.write_bytes(b"")
+    elif damage == "not_npz":
+        path.write_text("hello")
+    else:
+        np.savez(path, observations=np.zeros((3, 4)))
+    with pytest.raises(imitation.TrajectoryCacheError, match=str(path)):
+        imitation.load_trajectories(path)
+    data = imitation.cached_trajectories(path, collect)
+    assert [len(t) for t in data] == [10, 10, 10]
+    assert "collecting the data again" in capsys.readouterr().out
+    assert path.read_bytes() == good  # rebuilt, and the same data
+
+
+def test_saving_trajectories_is_atomic(tmp_path, monkeypatch):
+    env = gym.make("InvertedPendulum-v5")
+    data = imitation.collect_trajectories(env, pendulum_expert, 30, 10, seed=0)
+    path = imitation.save_trajectories(tmp_path / "data.npz", data)
+    before = path.read_bytes()
+
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt  # killed while writing
+
+    monkeypatch.setattr(imitation.np, "savez", crash)
+    with pytest.raises(KeyboardInterrupt):
+        imitation.save_trajectories(path, data)
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["data.npz"]
+
+
+@pytest.mark.parametrize("damage", ["nan_weight", "negative_variance", "bare_tensor", "list"])
+def test_a_damaged_expert_is_refused_at_load(tmp_path, damage):
+    from rlcourse.checkpoints import CheckpointError, save_checkpoint
+
+    env = gym.make("Hopper-v5")
+    state = torch.load(rlcourse.paths.REPO_ROOT / "rlcourse" / "experts" / "Hopper-v5.pt", weights_only=True)
+    path = tmp_path / "Hopper-v5.pt"
+    if damage == "nan_weight":
+        state["actor_mean.0.weight"][0, 0] = float("nan")
+        save_checkpoint(state, path)
+        match = "NaN or infinite values in .*actor_mean.0.weight"
+    elif damage == "negative_variance":
+        state["obs_rms.var"][2] = -1.0
+        save_checkpoint(state, path)
+        match = "negative observation variance"
+    else:
+        torch.save(torch.zeros(3) if damage == "bare_tensor" else [torch.zeros(3)], path)
+        match = "not a checkpoint"
+    with pytest.raises(CheckpointError, match=match):
+        imitation.load_expert(path, env)

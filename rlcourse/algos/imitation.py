@@ -5,6 +5,7 @@ The pieces, in the order lesson 05 builds them:
 - :func:`load_expert`: a trained agent as the expert (a PPO agent of ``rlcourse.algos.ppo`` or
   a TD3 actor of ``rlcourse.algos.ddpg``), checked against the env it is meant for;
 - :func:`collect_trajectories`: run a policy until a step budget is used up, whole episodes;
+- :func:`cached_trajectories`: expert data saved once on disk (atomically) and read back without pickle;
 - :class:`ReplayBuffer`: the aggregated (observation, action) pairs, and a random batch of them;
 - :class:`MLPPolicy` and :func:`bc_update`: regression of the expert's actions;
 - :func:`relabel` and :func:`relabel_and_aggregate`: the expert's actions for the states the
@@ -15,9 +16,11 @@ The pieces, in the order lesson 05 builds them:
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -25,7 +28,7 @@ import torch
 from torch import nn
 
 from rlcourse.algos import ddpg, ppo
-from rlcourse.checkpoints import CheckpointError, load_checkpoint
+from rlcourse.checkpoints import CheckpointError, atomic_write_bytes, load_checkpoint
 from rlcourse.progress import progress_bar
 
 
@@ -56,6 +59,7 @@ def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent | ddpg.Actor
                                   f"(its first weights: {sorted(state)[:3]})")
     except KeyError as error:
         raise CheckpointError(f"{path} is not a whole agent's file (no {error} in it)") from error
+    _check_expert_values(path, expert)
     expected_obs = int(np.prod(env.observation_space.shape))
     got_obs = int(expert.obs_rms.mean.shape[0])
     if got_obs != expected_obs:
@@ -66,6 +70,18 @@ def load_expert(path: str | os.PathLike, env: gym.Env) -> ppo.Agent | ddpg.Actor
         raise ValueError(f"the expert in {path} gives {expert.action_low.shape[0]} actions, the env takes "
                          f"{env.action_space.shape[0]}")
     return expert
+
+
+def _check_expert_values(path: str | os.PathLike, expert: torch.nn.Module) -> None:
+    """Refuse an expert whose weights are not finite or whose observation variance is negative."""
+    bad = [name for name, value in expert.state_dict().items()
+           if value.is_floating_point() and not torch.isfinite(value).all()]
+    if bad:
+        raise CheckpointError(f"{path} holds NaN or infinite values in {bad[:4]}: the expert's training diverged or "
+                              "the file is damaged; train it again with scripts/train_experts.py")
+    if (expert.obs_rms.var < 0).any():
+        raise CheckpointError(f"{path} holds a negative observation variance (obs_rms.var): the file is damaged; "
+                              "train the expert again with scripts/train_experts.py")
 
 
 # ---- collecting experience -------------------------------------------------------------------
@@ -141,6 +157,74 @@ def collect_trajectories(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray
     while steps < min_steps:
         trajectories.append(run_episode(env, policy, max_episode_steps, seed=seed if not trajectories else None))
         steps += len(trajectories[-1])
+    return trajectories
+
+
+# ---- a cache of trajectories on disk ------------------------------------------------------------
+class TrajectoryCacheError(ValueError):
+    """A file of saved trajectories is missing, damaged or not one :func:`save_trajectories` wrote."""
+
+
+_CACHE_ARRAYS = ("observations", "actions", "rewards", "forward", "lengths", "terminated")
+
+
+def save_trajectories(path: str | os.PathLike, trajectories: list[Trajectory]) -> Path:
+    """Write ``trajectories`` to ``path`` as a plain ``.npz`` of arrays (no pickle), atomically.
+
+    The episodes are concatenated (``observations`` (sum T, D), ...) with their ``lengths`` (E,)
+    and ``terminated`` (E,) flags; a crash mid-write leaves whatever ``path`` held before.
+    """
+    if not trajectories:
+        raise ValueError("no trajectories to save")
+    buffer = io.BytesIO()
+    np.savez(buffer, observations=np.concatenate([t.observations for t in trajectories]),
+             actions=np.concatenate([t.actions for t in trajectories]),
+             rewards=np.concatenate([t.rewards for t in trajectories]),
+             forward=np.concatenate([t.forward_rewards for t in trajectories]),
+             lengths=np.array([len(t) for t in trajectories]),
+             terminated=np.array([t.terminated for t in trajectories]))
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_trajectories(path: str | os.PathLike) -> list[Trajectory]:
+    """The trajectories :func:`save_trajectories` wrote to ``path``.
+
+    Raises:
+        TrajectoryCacheError: no file, a damaged or truncated one, or one with other contents.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as saved:
+            arrays = {name: saved[name] for name in _CACHE_ARRAYS}
+    except FileNotFoundError:
+        raise TrajectoryCacheError(f"no saved trajectories at {path}") from None
+    except Exception as error:  # zipfile.BadZipFile, EOFError, KeyError, ValueError (pickled objects), ...
+        raise TrajectoryCacheError(f"{path} is not a readable file of trajectories "
+                                   f"({type(error).__name__}: {str(error)[:200]})") from None
+    lengths = arrays["lengths"]
+    steps = int(lengths.sum()) if lengths.ndim == 1 and (lengths > 0).all() else -1
+    if steps < 0 or len(arrays["terminated"]) != len(lengths) or any(
+            len(arrays[name]) != steps for name in ("observations", "actions", "rewards", "forward")):
+        raise TrajectoryCacheError(f"{path} holds arrays whose lengths do not fit together: a damaged file")
+    ends = np.cumsum(lengths)[:-1]
+    parts = {name: np.split(arrays[name], ends) for name in ("observations", "actions", "rewards", "forward")}
+    return [Trajectory(o, a, r, f, bool(t)) for o, a, r, f, t in
+            zip(parts["observations"], parts["actions"], parts["rewards"], parts["forward"], arrays["terminated"])]
+
+
+def cached_trajectories(path: str | os.PathLike, collect: Callable[[], list[Trajectory]]) -> list[Trajectory]:
+    """The trajectories saved at ``path``; if there are none, or the file does not load, ``collect()`` them and save.
+
+    A file that does not load (a run killed while writing it with an older version, a damaged
+    disk) is collected afresh with a printed note, never reused and never left to fail every run.
+    """
+    path = Path(path)
+    if path.exists():
+        try:
+            return load_trajectories(path)
+        except TrajectoryCacheError as error:
+            print(f"Note: {error}; collecting the data again.", flush=True)
+    trajectories = collect()
+    save_trajectories(path, trajectories)
     return trajectories
 
 
