@@ -41,6 +41,7 @@ def choose_gl_backend() -> str | None:
         (a desktop with a display) is the right choice.
     """
     if os.environ.get("MUJOCO_GL"):
+        _check_backend_name(os.environ["MUJOCO_GL"])
         return os.environ["MUJOCO_GL"]
     if not sys.platform.startswith("linux") or _has_display():
         return None
@@ -61,6 +62,33 @@ def choose_gl_backend() -> str | None:
     return backend
 
 
+def valid_backends(platform: str = sys.platform) -> tuple[str, ...]:
+    """The ``MUJOCO_GL`` values MuJoCo accepts on ``platform`` (besides on/off words such as ``disable``)."""
+    if platform.startswith("linux"):
+        return ("egl", "osmesa", "glfw", "glx")
+    if platform == "darwin":
+        return ("cgl", "glfw")
+    if platform.startswith("win"):
+        return ("wgl", "glfw")
+    return ("glfw",)
+
+
+_SWITCH_WORDS = ("", "enable", "enabled", "on", "true", "1", "disable", "disabled", "off", "false", "0")
+
+
+def _check_backend_name(value: str) -> None:
+    """Raise a clear error, before MuJoCo's own traceback at ``import mujoco``, for an unknown ``MUJOCO_GL``."""
+    name = value.strip().lower()
+    if name in valid_backends() or name in _SWITCH_WORDS:
+        return
+    hint = (" (egl renders with no display and no GPU; osmesa is the slower software fallback; glfw needs a "
+            "display)" if sys.platform.startswith("linux") else "")
+    raise RenderingUnavailableError(
+        f"MUJOCO_GL={value!r} is not a rendering backend MuJoCo knows. Valid values here: "
+        f"{', '.join(valid_backends())}{hint}. Set one of them, or unset MUJOCO_GL and rlcourse picks one."
+    )
+
+
 def rendering_help(error: BaseException) -> RenderingUnavailableError:
     """Turn a low-level OpenGL failure into an error that says what to do.
 
@@ -68,8 +96,20 @@ def rendering_help(error: BaseException) -> RenderingUnavailableError:
         error: what MuJoCo, PyOpenGL or gymnasium raised when making a rendering context.
     """
     backend = os.environ.get("MUJOCO_GL", "the platform default")
+    first = f"MuJoCo could not render with MUJOCO_GL={backend} ({type(error).__name__}: {error})."
+    if backend in ("the platform default", "glfw", "glx") and _has_display() and sys.platform.startswith("linux"):
+        # A display variable is set, but no window context could be made there: installing GL
+        # libraries would not help; not using the display does.
+        display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        return RenderingUnavailableError("\n".join([
+            first,
+            f"DISPLAY={display!r} is set, but no OpenGL window could be opened on it (no X server answering "
+            "there, or one without OpenGL).",
+            "If this machine has no screen, render headless: unset DISPLAY (rlcourse then picks egl), or set "
+            "MUJOCO_GL=egl before importing rlcourse, then restart the kernel.",
+        ]))
     advice = [
-        f"MuJoCo could not render with MUJOCO_GL={backend} ({type(error).__name__}: {error}).",
+        first,
         f"On a headless Debian or Ubuntu machine install the GL libraries with:\n    {APT_GET_LINE}",
         "then restart the kernel.",
     ]

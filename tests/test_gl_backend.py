@@ -57,3 +57,24 @@ def test_rendering_help_suggests_osmesa_when_egl_fails(monkeypatch):
     assert "Cannot initialize a EGL device display" in message
     assert "MUJOCO_GL=osmesa" in message
     assert APT_GET_LINE in message
+
+
+def test_an_unknown_backend_name_is_a_clear_error_at_import():
+    out = run("import rlcourse", MUJOCO_GL="bogus")
+    assert out.returncode != 0
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith("rlcourse.gl_backend.RenderingUnavailableError: MUJOCO_GL='bogus'"), out.stderr
+    assert "egl" in last and "osmesa" in last and "unset MUJOCO_GL" in last
+
+
+def test_an_unreachable_display_is_not_answered_with_apt_get(monkeypatch):
+    import pytest
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("X displays are a Linux matter here")
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setenv("DISPLAY", ":97")
+    message = str(rendering_help(RuntimeError("an OpenGL platform library has not been loaded")))
+    assert "DISPLAY=':97' is set" in message
+    assert "unset DISPLAY" in message and "MUJOCO_GL=egl" in message
+    assert APT_GET_LINE not in message
