@@ -173,3 +173,13 @@ def test_bad_arguments_are_clear_value_errors(kwargs, message):
 def test_step_before_reset_is_an_error():
     with pytest.raises(RuntimeError, match="reset"):
         PixelPongEnv().step(0)
+
+
+@pytest.mark.parametrize("action", [True, False, np.True_, 1.0, "2", -1, 6])
+def test_an_action_that_is_not_an_int_in_range_is_refused(action):
+    env = gym.make("rlcourse/PixelPong-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must be an int in 0\.\.5"):
+        env.step(action)
+    for fine in (2, np.int64(3), np.array(4)):
+        env.step(fine)

@@ -349,7 +349,8 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
         self._target_pos = np.zeros(3)
         self._target_xmat = DOWN.reshape(9).copy()
         self._previous_action = np.zeros(7)
-        self._steps = -1
+        self._steps = 0
+        self._started = False
         self._video = None
 
     # the state a reset puts in place, shared with the vector env
@@ -399,11 +400,12 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
         mujoco.mj_forward(self.model, self.data)
         self._previous_action = np.zeros(7)
         self._steps = 0
+        self._started = True
         distance = float(np.linalg.norm(self._target_pos - self.data.site_xpos[self.site]))
         return self._observation(), {"distance": distance}
 
     def step(self, action):
-        if self._steps < 0:
+        if not self._started:
             raise RuntimeError("call reset() before step()")
         action = np.clip(checked_action(action, self.action_space, "one joint target per joint"), -1.0, 1.0)
         self.data.ctrl[:] = joint_targets(action[None], self.joint_low, self.joint_high)[0]

@@ -31,8 +31,9 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
 
     def __init__(self, env_class: type, num_envs: int, nthread: int, env_kwargs: dict[str, Any],
                  persistent: bool = True):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        for name, value, least in (("num_envs", num_envs, 1), ("nthread", nthread, 0)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < least:
+                raise ValueError(f"{name} must be a whole number of at least {least} (an int), got {value!r}")
         if env_kwargs.get("render_mode") is not None:
             raise ValueError(f"{type(self).__name__} does not render: make a single {env_class.__name__} with "
                              "render_mode='rgb_array' for videos")

@@ -736,6 +736,8 @@ class DiffDriveNavEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode: make the env with render_mode='rgb_array'.")
             return None
+        if self.layout is None:
+            raise RuntimeError("call reset() before render()")
         if self._renderer is None:
             from rlcourse.gl_backend import rendering_help
 

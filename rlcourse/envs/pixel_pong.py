@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import operator
+
 from typing import Any
 
 import gymnasium as gym
@@ -246,9 +248,12 @@ class PixelPongEnv(gym.Env):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         try:
-            direction = PADDLE_DIRECTION[action]
+            if isinstance(action, (bool, np.bool_)):  # True would index FIRE
+                raise TypeError
+            action = operator.index(action)  # ints, numpy ints, 0-d integer arrays
             if action < 0:
                 raise IndexError
+            direction = PADDLE_DIRECTION[action]
         except (IndexError, TypeError):
             raise ValueError(
                 f"action must be an int in 0..{len(ACTION_MEANINGS) - 1} "

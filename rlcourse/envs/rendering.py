@@ -8,7 +8,8 @@ import numpy as np
 
 class MujocoFrameRendering:
     """``render()`` and ``close()`` for a Gymnasium env that has ``model``, ``data``, ``render_mode``,
-    ``height``, ``width`` and ``camera`` attributes (and ``_video = None`` set in its ``__init__``).
+    ``height``, ``width`` and ``camera`` attributes, ``_video = None`` set in its ``__init__``, and
+    ``_started``, False until its first ``reset()`` (a frame before it shows no episode: an error).
 
     The renderer (shadows off, through :class:`rlcourse.video.MujocoFrames`) is made on the
     first ``render()``, so an env that never renders never needs OpenGL.
@@ -18,6 +19,8 @@ class MujocoFrameRendering:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode: make the env with render_mode='rgb_array'.")
             return None
+        if not self._started:
+            raise RuntimeError("call reset() before render()")
         if self._video is None:
             from rlcourse.video import MujocoFrames  # loads mediapy and makes the GL context on first use
 
