@@ -8,6 +8,7 @@ Writes OUT.json (config, history, evaluation returns, wall time, env steps) and 
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
 import json
 import os
@@ -18,6 +19,30 @@ import numpy as np
 import torch
 
 from rlcourse.algos.policy_gradient import TrainConfig, evaluate, save_policy, train
+from rlcourse.checkpoints import atomic_write_bytes
+
+
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """``["learning_rate=3e-4", ...]`` -> ``{"learning_rate": 0.0003, ...}``: TrainConfig fields, Python literals only.
+
+    The values are read with ``ast.literal_eval`` (numbers, strings, tuples, True/False/None),
+    never run as code.
+    """
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    changes = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ValueError(f"--set {item!r}: write NAME=VALUE, e.g. --set learning_rate=3e-4")
+        if name not in fields:
+            raise ValueError(f"--set {item!r}: TrainConfig has no field {name!r} (fields: {', '.join(sorted(fields))})")
+        try:
+            changes[name] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            raise ValueError(f"--set {item!r}: {value!r} is not a Python literal (a number, True/False/None, "
+                             f"a tuple, or text in quotes such as {name}='adam')") from None
+    return changes
 
 
 def main() -> None:
@@ -34,10 +59,10 @@ def main() -> None:
     args = parser.parse_args()
 
     torch.set_num_threads(args.threads)
-    changes = {}
-    for item in args.set:
-        name, value = item.split("=", 1)
-        changes[name] = eval(value, {})  # a trusted command line: Python literals
+    try:
+        changes = parse_overrides(args.set)
+    except ValueError as error:
+        parser.error(str(error))
     config = TrainConfig.plain(**changes) if args.config == "plain" else TrainConfig(**changes)
     print(config, flush=True)
 
@@ -54,16 +79,14 @@ def main() -> None:
     print(f"eval over {len(returns)} games: mean {np.mean(returns):.2f} returns {returns} "
           f"(train {train_seconds:.0f}s, {history.env_steps[-1] if history.env_steps else 0} steps; "
           f"eval {eval_seconds:.0f}s)", flush=True)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out + ".json", "w") as file:
-        json.dump({
-            "config": dataclasses.asdict(config), "seed": args.seed, "train_seconds": train_seconds,
-            "env_steps": history.env_steps[-1] if history.env_steps else 0,
-            "eval_returns": returns, "eval_mean": float(np.mean(returns)), "eval_seconds": eval_seconds,
-            "history": history.as_dict(), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-            "torch_threads": args.threads,
-        }, file)
-
+    record = {
+        "config": dataclasses.asdict(config), "seed": args.seed, "train_seconds": train_seconds,
+        "env_steps": history.env_steps[-1] if history.env_steps else 0,
+        "eval_returns": returns, "eval_mean": float(np.mean(returns)), "eval_seconds": eval_seconds,
+        "history": history.as_dict(), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "torch_threads": args.threads,
+    }
+    atomic_write_bytes(args.out + ".json", json.dumps(record).encode())
 
 if __name__ == "__main__":
     main()

@@ -271,3 +271,23 @@ def test_load_policy_errors(tmp_path):
     pg.save_policy(pg.make_policy(pg.TrainConfig(hidden_size=8)), other)
     with pytest.raises(CheckpointError, match="hidden_weight"):
         pg.load_policy(policy, other)
+
+
+def test_train_pongs_overrides_are_literals_never_code(tmp_path):
+    import importlib.util
+
+    from rlcourse.paths import REPO_ROOT
+
+    spec = importlib.util.spec_from_file_location("train_pong", REPO_ROOT / "scripts" / "train_pong.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.parse_overrides(["learning_rate=3e-4", "value_baseline=False", "optimizer='adam'"]) == {
+        "learning_rate": 3e-4, "value_baseline": False, "optimizer": "adam"}
+    marker = tmp_path / "ran"
+    with pytest.raises(ValueError, match="is not a Python literal"):
+        script.parse_overrides([f"learning_rate=open({str(marker)!r}, 'w')"])
+    assert not marker.exists()
+    with pytest.raises(ValueError, match="TrainConfig has no field 'lr'"):
+        script.parse_overrides(["lr=1e-3"])
+    with pytest.raises(ValueError, match="write NAME=VALUE"):
+        script.parse_overrides(["learning_rate"])
