@@ -343,8 +343,8 @@ def main(argv=None) -> int:
     if what == "setup":
         return 0
     if what == "lab":
-        say(f"starting JupyterLab on notebooks/ at http://{LAB_IP}:8888 (or the next free port; "
-            "open 00_tour.ipynb first; Ctrl-C stops it) ...")
+        say(f"starting JupyterLab on notebooks/, on {LAB_IP} only: it opens your browser, or open the "
+            "URL with a token that it prints. Start with 00_tour.ipynb; Ctrl-C twice stops JupyterLab ...")
         return run_in_venv(lab_command(venv, args), venv)
     say("running the tests: " + " ".join(["pytest", *TEST_DEFAULT_ARGS, *args]))
     return run_in_venv(test_command(venv, args), venv)
