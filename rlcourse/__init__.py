@@ -33,6 +33,7 @@ def __getattr__(name):
         "MujocoFrames": "rlcourse.video", "rollout_frames": "rlcourse.video", "show_video": "rlcourse.video",
         "show_videos": "rlcourse.video", "save_video": "rlcourse.video",
         "RerunRecorder": "rlcourse.rerun_recording", "show_rrd": "rlcourse.rerun_recording",
+        "lesson_blueprint": "rlcourse.rerun_recording", "robot_view": "rlcourse.rerun_recording",
         "plot_learning_curve": "rlcourse.plotting", "LiveLearningCurve": "rlcourse.plotting",
     }
     if name in lazy:

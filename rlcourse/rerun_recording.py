@@ -13,6 +13,11 @@ Example::
     path = recorder.save(rlcourse.runs_dir("00") / "pendulum.rrd")
     rlcourse.show_rrd(path)
 
+Layout: a recording carries a blueprint, the viewer's layout, saved in the same ``.rrd``
+(:func:`lesson_blueprint`, :func:`robot_view`): the 3D view framed on the robot takes most of
+the space, the time series sit in one column beside it. Without one, Rerun gives every series
+a tile of its own and the robot a small corner.
+
 Offline viewing: ``import rlcourse`` sets ``RERUN_NOTEBOOK_ASSET=serve-local`` (unless you set
 it), so the inline viewer's code is served by the kernel from the installed rerun-notebook
 package on localhost instead of being fetched from a CDN, and no viewer code is stored in
@@ -27,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from rlcourse.checkpoints import atomic_write_bytes
 
@@ -111,6 +117,41 @@ def _geom_primitive(model, g: int, rgba: np.ndarray):
     return None  # height fields and SDFs are not drawn
 
 
+def robot_view(name: str, *, eye: Sequence[float], look_at: Sequence[float], origin: str = "world",
+               follow: str | None = None) -> rrb.Spatial3DView:
+    """A 3D view of ``origin`` whose camera starts at ``eye`` (3,) looking at ``look_at`` (3,), in metres.
+
+    ``follow``: an entity (a body, say ``world/torso``) the camera moves along with, for robots
+    that walk out of the picture.
+    """
+    return rrb.Spatial3DView(origin=origin, name=name, eye_controls=rrb.EyeControls3D(
+        position=list(map(float, eye)), look_target=list(map(float, look_at)), eye_up=[0.0, 0.0, 1.0],
+        tracking_entity=follow))
+
+
+def lesson_blueprint(main: rrb.View | rrb.Container, plots: Mapping[str, Sequence[str]] | None = None, *,
+                     main_share: float = 2.5) -> rrb.Blueprint:
+    """The course's layout: ``main`` (the robot in 3D, a game's screens) beside one column of plots.
+
+    Args:
+        main: the view (or container of views) that takes most of the width.
+        plots: readable title -> the entity paths it plots together, e.g.
+            ``{"position error (m)": ["plots/position_error"]}``. Up to four stack in a column;
+            more become tabs of that column.
+        main_share: the main view's width against the plots' column (2.5: about 70%).
+
+    The side panels (the entity tree, the selection) start collapsed and the timeline compact:
+    the viewer in a notebook is small, and the robot is what a learner came to see.
+    """
+    panels = [rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+              rrb.TimePanel(state="collapsed")]
+    if not plots:
+        return rrb.Blueprint(main, *panels)
+    views = [rrb.TimeSeriesView(origin="/", contents=list(paths), name=title) for title, paths in plots.items()]
+    column = rrb.Vertical(*views) if len(views) <= 4 else rrb.Tabs(*views)
+    return rrb.Blueprint(rrb.Horizontal(main, column, column_shares=[main_share, 1.0]), *panels)
+
+
 class RerunRecorder:
     """Collect a MuJoCo rollout step by step and write it as one Rerun recording.
 
@@ -171,9 +212,10 @@ class RerunRecorder:
     def __len__(self) -> int:
         return sum(len(times) for times in self._times.values())
 
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path, blueprint: rrb.Blueprint | None = None) -> Path:
         """Send the collected steps (one ``send_columns`` per body and per scalar) and write ``path`` (.rrd).
 
+        ``blueprint``: the viewer's layout (:func:`lesson_blueprint`), saved in the same file.
         Call it once, after the rollout: what it writes is everything recorded so far.
         """
         if not len(self):
@@ -194,8 +236,15 @@ class RerunRecorder:
             prefix = "plots" if len(self.roots) == 1 else f"plots/{root.split('/')[-1]}"
             log_scalar_series(self.recording, {k: np.asarray(v) for k, v in self._scalars[root].items()},
                               self._times[root], prefix=prefix)
-        atomic_write_bytes(path, self._memory.drain_as_bytes())
-        return path
+        return save_recording(self.recording, self._memory, path, blueprint)
+
+
+def save_recording(recording: rr.RecordingStream, memory, path: str | Path,
+                   blueprint: rrb.Blueprint | None = None) -> Path:
+    """Write what ``memory`` (``recording.memory_recording()``) holds to ``path`` atomically, with ``blueprint``."""
+    if blueprint is not None:
+        recording.send_blueprint(blueprint)
+    return atomic_write_bytes(path, memory.drain_as_bytes())
 
 
 def log_scalar_series(recording: rr.RecordingStream, series: Mapping[str, np.ndarray],
@@ -222,10 +271,12 @@ def log_images(recording: rr.RecordingStream, entity: str, images, times: np.nda
         recording.log(entity, picture.compress(jpeg_quality) if jpeg_quality else picture)
 
 
-def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480):
+def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480) -> None:
     """Show a saved ``.rrd`` file in an inline Rerun viewer (works offline; see the module docstring).
 
-    Outside a notebook, print how to open it instead. Returns the viewer widget (or None).
+    The viewer keeps the recording and sends it again whenever its page is shown anew (the
+    browser tab reloaded while the kernel runs), so a reloaded notebook still shows it. After a
+    kernel restart, run the cell again. Outside a notebook, print how to open the file instead.
     """
     path = Path(path)
     if not path.is_file():
@@ -237,16 +288,38 @@ def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480):
     shell = get_ipython()
     if shell is None or shell.__class__.__name__ != "ZMQInteractiveShell":
         print(f"Rerun recording saved to {path}; open it with: rerun {path} --bind 127.0.0.1")
-        return None
-    import contextlib
-    import io
-
-    with contextlib.redirect_stdout(io.StringIO()):  # the asset server's start-up chatter
-        import rerun_notebook
+        return
     from IPython.display import display
 
-    viewer = rerun_notebook.Viewer(width=width, height=height)
+    viewer = _recording_viewer_class()(width=width, height=height, rrd=path.read_bytes())
     display(viewer)
-    viewer.send_rrd(path.read_bytes())
     print(f"Recording: {path} ({path.stat().st_size / 1e3:.0f} kB); outside the notebook: rerun {path} --bind 127.0.0.1")
-    return None
+
+
+def _recording_viewer_class():
+    """``rerun_notebook.Viewer`` that sends its recording again each time a page shows it (made on first use)."""
+    global _RecordingViewer
+    if _RecordingViewer is None:
+        import contextlib
+        import io
+
+        with contextlib.redirect_stdout(io.StringIO()):  # the asset server's start-up chatter
+            import rerun_notebook
+
+        class RecordingViewer(rerun_notebook.Viewer):
+            def __init__(self, *, rrd: bytes, **kwargs):
+                super().__init__(**kwargs)
+                self._rrd = rrd
+                self.send_rrd(rrd)  # queued until the first page's viewer says it is ready
+
+            def _on_ready(self) -> None:
+                shown_before = self._ready
+                super()._on_ready()  # the first time: sends what was queued
+                if shown_before:  # a page shown anew (a reload) has an empty viewer: fill it again
+                    self.send_rrd(self._rrd)
+
+        _RecordingViewer = RecordingViewer
+    return _RecordingViewer
+
+
+_RecordingViewer = None

@@ -95,3 +95,63 @@ def test_images_are_logged_on_the_timeline_and_compress(tmp_path):
     assert sizes[80] < sizes[None] / 5
     with pytest.raises(ValueError, match="10 images but 3 times"):
         log_images(new_recording("x"), "a", frames, [0, 1, 2])
+
+
+def test_a_blueprint_is_saved_in_the_recording(tmp_path):
+    import shutil
+    import subprocess
+
+    import rlcourse
+
+    model = mujoco.MjModel.from_xml_string(PENDULUM_XML)
+    data = mujoco.MjData(model)
+    recorder = RerunRecorder(model, "framed")
+    for _ in range(20):
+        mujoco.mj_step(model, data)
+        recorder.add_step(data, angle=data.qpos[0], speed=data.qvel[0])
+    blueprint = rlcourse.lesson_blueprint(
+        rlcourse.robot_view("the pendulum", eye=[0, -2, 1], look_at=[0, 0, 0.8]),
+        {"angle (rad)": ["plots/angle"], "speed (rad/s)": ["plots/speed"]})
+    path = recorder.save(tmp_path / "framed.rrd", blueprint)
+    rerun = shutil.which("rerun")
+    if not rerun:
+        pytest.skip("the rerun CLI (rerun-sdk) is not on PATH")
+    listing = subprocess.run([rerun, "rrd", "print", "--verbose", str(path)], capture_output=True, text=True,
+                             timeout=60).stdout
+    assert "Blueprint" in listing and "/world/pole/bob" in listing
+    assert "EyeControls3D" in listing and "ContainerBlueprint" in listing
+
+
+def test_many_plot_groups_become_tabs():
+    import rerun.blueprint as rrb
+
+    from rlcourse.rerun_recording import lesson_blueprint, robot_view
+
+    view = robot_view("x", eye=[1, 1, 1], look_at=[0, 0, 0])
+    few = lesson_blueprint(view, {f"p{i}": [f"plots/p{i}"] for i in range(2)})
+    many = lesson_blueprint(view, {f"p{i}": [f"plots/p{i}"] for i in range(6)})
+    assert isinstance(few.root_container.contents[1], rrb.Vertical)
+    assert isinstance(many.root_container.contents[1], rrb.Tabs)
+    assert isinstance(lesson_blueprint(view).root_container, rrb.Container)  # the view alone
+
+
+def test_the_viewer_sends_its_recording_again_when_a_page_shows_it_anew():
+    from rlcourse.rerun_recording import _recording_viewer_class
+
+    viewer = _recording_viewer_class()(width=100, height=100, rrd=b"recording bytes")
+    sent = []
+    viewer.comm = None  # no front end here: catch what would go to it
+
+    def capture(content, buffers=None):
+        sent.append((content["type"], buffers))
+
+    import anywidget
+
+    original = anywidget.AnyWidget.send
+    anywidget.AnyWidget.send = lambda self, content, buffers=None: capture(content, buffers)
+    try:
+        viewer._on_ready()  # the first page: the queued recording goes out
+        viewer._on_ready()  # the page reloaded, its viewer empty: the recording goes out again
+    finally:
+        anywidget.AnyWidget.send = original
+    assert sent == [("rrd", [b"recording bytes"]), ("rrd", [b"recording bytes"])]
