@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
@@ -47,8 +48,9 @@ def exercise(number: str, *, reference: Callable) -> Callable[[Callable], Callab
                 return function(*args, **kwargs)
             except NotImplementedError:
                 if not noted:
+                    sys.stderr.flush()  # what was printed before the note shows before it
                     print(f"Exercise {number} `{function.__name__}` is not done yet: "
-                          "using the reference so the lesson runs on")
+                          "using the reference so the lesson runs on", flush=True)
                     noted = True
                 return reference(*args, **kwargs)
 

@@ -106,6 +106,8 @@ def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int 
               "full-budget records).", flush=True)
     path = directory / f"{lesson}_seed{seed}{'_quick' if quick else ''}.json"
     atomic_write_bytes(path, (json.dumps(record, indent=2, allow_nan=False) + "\n").encode())
+    kind = "quick-mode record (never a benchmark number)" if quick else "record"
+    print(f"This run's numbers are saved as a {kind} in {path}", flush=True)
     return path
 
 

@@ -138,13 +138,23 @@ def show_video(frames: Sequence[np.ndarray], *, fps: float = 30, title: str | No
     mediapy.show_video(frames, fps=fps, title=title, width=width, codec="h264")
 
 
+# About the width of JupyterLab's output area at its default size: rows of videos wrap to fit it.
+ROW_WIDTH_PX = 900
+
+
 def show_videos(clips: Mapping[str, Sequence[np.ndarray]], *, fps: float = 30,
                 width: int | None = None) -> None:
-    """Show several clips side by side in one row, titled by the keys (e.g. before / after)."""
+    """Show several clips side by side, titled by the keys (e.g. before / after).
+
+    As many clips go in a row as fit :data:`ROW_WIDTH_PX` (at least one); the rest wrap to the
+    next row, so no clip needs horizontal scrolling.
+    """
     for name, frames in clips.items():
         _check_frames(frames, name)
+    widest = max(width or np.shape(frames[0])[1] for frames in clips.values())
+    columns = max(1, min(len(clips), ROW_WIDTH_PX // (widest + 8)))  # 8 px: the table's padding
     mediapy.show_videos({name: list(f) for name, f in clips.items()}, fps=fps, width=width,
-                        codec="h264", columns=len(clips))
+                        codec="h264", columns=columns)
 
 
 def save_video(frames: Sequence[np.ndarray], path: str | Path, *, fps: float = 30) -> Path:

@@ -291,3 +291,21 @@ def test_train_pongs_overrides_are_literals_never_code(tmp_path):
         script.parse_overrides(["lr=1e-3"])
     with pytest.raises(ValueError, match="write NAME=VALUE"):
         script.parse_overrides(["learning_rate"])
+
+
+def test_real_atari_pong_is_made_without_the_ales_banner():
+    import subprocess
+    import sys
+
+    # The ALE prints its banner once per process, from C++: look at fresh processes' standard error.
+    def stderr_of(code: str) -> str:
+        out = subprocess.run([sys.executable, "-c", "import rlcourse\n" + code], capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr
+        return out.stderr
+
+    plain = stderr_of("import ale_py, gymnasium as gym\ngym.register_envs(ale_py)\ngym.make('ALE/Pong-v5').reset(seed=0)")
+    assert "Powered by Stella" in plain  # what the lesson used to show in a red box
+    quiet = stderr_of("from rlcourse.envs.atari import make_ale\n"
+                      "frame, _ = make_ale('ALE/Pong-v5').reset(seed=0)\nassert frame.shape == (210, 160, 3)")
+    assert "Arcade Learning Environment" not in quiet and "Powered by Stella" not in quiet

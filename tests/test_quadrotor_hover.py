@@ -185,3 +185,12 @@ def test_renders_frames_from_both_cameras(camera):
     env.close()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
     assert frame.std() > 1  # not a blank image
+
+
+def test_a_crashed_evaluation_says_crashed_and_its_real_settle_time():
+    env = QuadrotorHoverEnv()
+    result = evaluate_hover(env, lambda obs: -np.ones(4, dtype=np.float32), episodes=1, seed=0, settle_seconds=2.5)
+    assert result.error_text() == "crashed"
+    assert "position error crashed over the last 2.5 s" in str(result) and "inf" not in str(result)
+    steady = evaluate_hover(env, HoverController(env), episodes=1, seed=0, settle_seconds=2.5)
+    assert steady.error_text().endswith(" m") and "over the last 2.5 s" in str(steady)

@@ -176,3 +176,10 @@ def test_table_only_names_a_damaged_record(tmp_path, monkeypatch, capsys, conten
     assert main(["--table-only", "--results-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "01_seed1.json" in err and message in err
+
+
+def test_a_record_says_in_words_where_it_went(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.setenv("RLCOURSE_QUICK", "1")
+    path = rlcourse.record_result("00", env_steps=1, wall_time_s=1, seed=0, score=0)
+    assert f"saved as a quick-mode record (never a benchmark number) in {path}" in capsys.readouterr().out

@@ -81,3 +81,19 @@ def test_a_save_that_fails_inside_ffmpeg_leaves_the_old_file(tmp_path, monkeypat
         save_video([np.zeros((48, 64, 3), np.uint8)] * 5, path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]
+
+
+def test_a_row_of_videos_wraps_to_the_notebooks_width(monkeypatch):
+    import mediapy
+
+    from rlcourse import video
+
+    seen = {}
+    monkeypatch.setattr(mediapy, "show_videos", lambda clips, **kwargs: seen.update(kwargs, n=len(clips)))
+    clip = [np.zeros((240, 327, 3), np.uint8)] * 2  # lesson 04's four clips: 1308 px in one row
+    rlcourse.show_videos({f"clip {i}": clip for i in range(4)})
+    assert seen["n"] == 4 and seen["columns"] * (327 + 8) <= video.ROW_WIDTH_PX and seen["columns"] == 2
+    rlcourse.show_videos({"a": clip, "b": clip})
+    assert seen["columns"] == 2
+    rlcourse.show_videos({"wide": [np.zeros((10, 1200, 3), np.uint8)]})
+    assert seen["columns"] == 1

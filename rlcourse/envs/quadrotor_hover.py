@@ -355,9 +355,15 @@ class HoverEvaluation(EvaluationResult):
     crashes: int = 0
     final_errors: list[float] = field(default_factory=list)  # per episode, m, mean over the last settle_seconds
     mean_final_error: float = float("nan")  # m, mean of final_errors (inf when an episode crashed before settling)
+    settle_seconds: float = 5.0  # the final errors are means over each episode's last this many seconds
+
+    def error_text(self) -> str:
+        """The late position error as text: ``"0.071 m"``, or ``"crashed"`` when a flight crashed before settling."""
+        return f"{self.mean_final_error:.3f} m" if np.isfinite(self.mean_final_error) else "crashed"
 
     def __str__(self) -> str:
-        return f"{super().__str__()}, {self.crashes} crashes, position error {self.mean_final_error:.3f} m over the last 5 s"
+        return (f"{super().__str__()}, {self.crashes} crashes, position error {self.error_text()} over the last "
+                f"{self.settle_seconds:g} s")
 
 
 def evaluate_hover(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], episodes: int = 10, seed: int = 0,
@@ -380,4 +386,4 @@ def evaluate_hover(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], epi
     final_errors = [float(np.mean(errors[-settle_steps:])) if len(errors) >= settle_steps else float("inf")
                     for errors in log.errors]
     return HoverEvaluation(**vars(result), crashes=int(sum(log.crashes)), final_errors=final_errors,
-                           mean_final_error=float(np.mean(final_errors)))
+                           mean_final_error=float(np.mean(final_errors)), settle_seconds=settle_seconds)
