@@ -1,0 +1,188 @@
+"""Lesson 00 in a browser, as a learner runs it: JupyterLab on localhost, headless Chromium, Run All.
+
+Starts JupyterLab on 127.0.0.1 (a free port, a known token, a temp folder holding a copy of
+notebooks/00_tour.ipynb, quick mode through the environment conftest.py sets), opens the copy,
+runs all cells and checks what a learner would see: no cell failed, every ``<video>`` has frames
+and plays, the Rerun viewer drew the recording, the exercise's check cell printed its verdict, and
+the page asked no host but this machine for anything, except the one the Rerun viewer always asks
+(``api.github.com``, for its latest release; refused here and on an offline machine, harmlessly).
+A screenshot goes to ``runs/browser_tests/`` (git-ignored). Skips where Chromium is not installed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import pytest
+
+from browser_support import RequestLog, chromium_browser, free_port, image_stats, require_browser, screenshot_dir
+
+REPO = Path(__file__).resolve().parent.parent
+LESSON = REPO / "notebooks" / "00_tour.ipynb"
+TOKEN = "rlcourse-browser-test"
+# The Rerun web viewer (rerun-notebook 0.41) asks GitHub for its latest release each time it
+# starts, and its options offer no switch for that; the request fails offline with no effect.
+ALLOWED_FOREIGN_HOSTS = {"api.github.com"}
+
+
+@pytest.fixture
+def jupyterlab(tmp_path):
+    """JupyterLab serving a temp folder with a copy of lesson 00; yields (base URL, folder)."""
+    require_browser()  # skip before starting anything
+    root = tmp_path / "lab"
+    root.mkdir()
+    shutil.copy(LESSON, root / LESSON.name)
+    port = free_port()
+    env = dict(os.environ, RLCOURSE_QUICK="1", JUPYTER_RUNTIME_DIR=str(tmp_path / "runtime"),
+               JUPYTERLAB_SETTINGS_DIR=str(tmp_path / "settings"),
+               JUPYTERLAB_WORKSPACES_DIR=str(tmp_path / "workspaces"))
+    command = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
+               "--port-retries=0", f"--IdentityProvider.token={TOKEN}", f"--ServerApp.root_dir={root}",
+               "--LabApp.expose_app_in_browser=True", "--LabApp.news_url=", "--LabApp.check_for_updates_class="
+               "jupyterlab.NeverCheckForUpdate"]
+    if os.geteuid() == 0:
+        command.append("--allow-root")
+    log = open(tmp_path / "jupyterlab.log", "w")
+    server = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=root)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with urllib.request.urlopen(f"{base}/api/status?token={TOKEN}", timeout=2) as answer:
+                    json.load(answer)
+                break
+            except OSError:
+                if server.poll() is not None or time.monotonic() > deadline:
+                    log.flush()
+                    pytest.fail("JupyterLab did not start:\n" + (tmp_path / "jupyterlab.log").read_text()[-3000:])
+                time.sleep(0.5)
+        yield base, root
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
+        log.close()
+
+
+# JavaScript run in the page through window.jupyterapp (--LabApp.expose_app_in_browser).
+NOTEBOOK_STATE = """() => {
+  const panel = window.jupyterapp && window.jupyterapp.shell.currentWidget;
+  if (!panel || !panel.content || !panel.sessionContext) return null;
+  const kernel = panel.sessionContext.session && panel.sessionContext.session.kernel;
+  const cells = panel.content.widgets.map(cell => ({
+    type: cell.model.type,
+    count: cell.model.type === 'code' ? cell.model.executionCount : null,
+    source: cell.model.sharedModel.getSource(),
+    outputs: cell.model.type === 'code' ? cell.model.outputs.toJSON() : [],
+  }));
+  return {kernel: kernel ? kernel.status : null, cells};
+}"""
+
+
+def _wait_for(page, predicate, timeout_s: float, what: str, poll_s: float = 1.0):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        state = page.evaluate(NOTEBOOK_STATE)
+        if state is not None and predicate(state):
+            return state
+        if time.monotonic() > deadline:
+            summary = None if state is None else {"kernel": state["kernel"],
+                                                  "counts": [c["count"] for c in state["cells"] if c["type"] == "code"]}
+            pytest.fail(f"timed out after {timeout_s:.0f} s waiting for {what}; notebook state: {summary}")
+        time.sleep(poll_s)
+
+
+def _output_text(output: dict) -> str:
+    if output.get("output_type") == "stream":
+        return "".join(output.get("text", ""))
+    data = output.get("data", {})
+    return "".join(data.get("text/plain", ""))
+
+
+def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
+    base, root = jupyterlab
+    started = time.monotonic()
+    with chromium_browser() as browser:
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        requests = RequestLog(page)
+        # Refuse the viewer's release check at once instead of waiting on a network that has none.
+        page.route("https://api.github.com/**", lambda route: route.abort())
+        console_errors = []
+        page.on("pageerror", lambda error: console_errors.append(str(error)))
+        page.goto(f"{base}/lab/tree/{LESSON.name}?token={TOKEN}", wait_until="domcontentloaded")
+
+        _wait_for(page, lambda s: s["kernel"] == "idle" and s["cells"], 90, "the notebook to open with an idle kernel")
+        page.evaluate("() => window.jupyterapp.commands.execute('notebook:run-all-cells')")
+        # A code cell's count is null until it runs; Run All has finished when every cell has one
+        # and the kernel is idle again.
+        state = _wait_for(page, lambda s: s["kernel"] == "idle"
+                          and all(c["count"] for c in s["cells"] if c["type"] == "code"),
+                          240, "every code cell to run")
+        ran_s = time.monotonic() - started
+
+        # 1. No cell failed.
+        errors = [(i, o.get("ename"), o.get("evalue")) for i, cell in enumerate(state["cells"])
+                  for o in cell["outputs"] if o.get("output_type") == "error"]
+        assert not errors, f"cells with errors (cell index, exception, message): {errors}"
+
+        # 2. The check cell printed its verdict; in the learner's notebook the exercise is the stub.
+        check_cells = [c for c in state["cells"] if "rlcourse.check(discounted_return" in c["source"]]
+        assert len(check_cells) == 1
+        check_text = "".join(_output_text(o) for o in check_cells[0]["outputs"])
+        assert "Exercise 0.1 `discounted_return`: not done yet" in check_text, check_text
+        assert page.get_by_text("Exercise 0.1 `discounted_return`: not done yet", exact=False).count() >= 1
+
+        # 3. Every video has frames and plays.
+        videos = page.locator(".jp-OutputArea-output video")
+        assert videos.count() >= 3, f"expected the pendulum clip and two rollouts, found {videos.count()} videos"
+        for index in range(videos.count()):
+            video = videos.nth(index)
+            video.scroll_into_view_if_needed()
+            video.evaluate("v => { v.muted = true; return v.play(); }")
+            facts = video.evaluate("""v => new Promise(resolve => {
+                const first = v.currentTime;
+                setTimeout(() => resolve({readyState: v.readyState, duration: v.duration, first,
+                                          later: v.currentTime, width: v.videoWidth, height: v.videoHeight,
+                                          error: v.error && v.error.message}), 700);
+            })""")
+            assert facts["error"] is None, f"video {index}: {facts}"
+            assert facts["readyState"] >= 2 and facts["duration"] > 0, f"video {index} has no frames: {facts}"
+            assert facts["width"] > 0 and facts["height"] > 0, f"video {index}: {facts}"
+            assert facts["later"] != facts["first"], f"video {index} does not play: {facts}"
+
+        # 4. The Rerun viewer drew the recording: its canvas is neither blank nor an empty viewer.
+        canvas = page.locator(".jp-OutputArea-output canvas").first
+        canvas.scroll_into_view_if_needed()
+        deadline = time.monotonic() + 60
+        while True:
+            shot = canvas.screenshot()
+            stats = image_stats(shot)
+            # Drawn: not one flat colour, and the pendulum's red bob (rgba 0.9 0.3 0.2) is in the 3D
+            # view, which an empty viewer (no recording, or still loading) never shows.
+            drawn = stats["std"] > 20 and stats["colours"] > 200 and stats["red_pixels"] >= 80
+            if drawn or time.monotonic() > deadline:
+                break
+            time.sleep(2)
+        (screenshot_dir() / "lesson00_rerun_viewer.png").write_bytes(shot)
+        page.screenshot(path=str(screenshot_dir() / "lesson00_jupyterlab.png"))
+        assert drawn, (f"the Rerun viewer's canvas looks blank or empty: {stats} "
+                       f"(see {screenshot_dir() / 'lesson00_rerun_viewer.png'})")
+
+        # 5. Nothing but this machine was asked for anything (beyond the documented host).
+        foreign = requests.foreign(ALLOWED_FOREIGN_HOSTS)
+        assert not foreign, f"the page made requests to other hosts: {foreign[:10]}"
+        hosts = sorted({urlsplit(url).netloc for url in requests.urls})
+        print(f"\nrun all took {ran_s:.0f} s; {len(requests.urls)} requests to {hosts}; "
+              f"viewer canvas {stats}; page errors: {console_errors[:5]}")
