@@ -1,0 +1,122 @@
+"""The course's website (rlcourse.site): built from a quick-mode run of lesson 00, opened from disk.
+
+One module-scoped build: lesson 00's solution executed in quick mode into a temp folder (about
+half a minute), lesson 01 left without an executed copy, the site built from them. The browser
+test opens the lesson page as file:// in headless Chromium (skipped where none is installed).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from browser_support import RequestLog, chromium_browser, screenshot_dir
+from rlcourse import site
+
+REPO = Path(__file__).resolve().parent.parent
+# Sphinx 9 and MyST-NB 1.4 talk about each other's API changes; nothing for this course to act on.
+pytestmark = [pytest.mark.filterwarnings("ignore::DeprecationWarning"),
+              pytest.mark.filterwarnings("ignore::PendingDeprecationWarning")]
+
+
+@pytest.fixture(scope="module")
+def built_site(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("site")
+    executed = folder / "executed"
+    source = REPO / "solutions" / "00_tour.ipynb"
+    start = time.perf_counter()
+    site.execute_quick(source, executed / "00_tour_seed0.ipynb")
+    executed_s = time.perf_counter() - start
+    start = time.perf_counter()
+    summary = site.build(folder / "site", executed_dir=executed, lessons=["00", "01"])
+    print(f"\nlesson 00 executed in {executed_s:.0f} s, site built in {time.perf_counter() - start:.0f} s")
+    return summary
+
+
+def test_site_has_the_start_page_the_lesson_and_says_what_is_missing(built_site):
+    index = built_site["index"]
+    root = index.parent
+    assert built_site["lessons"] == {"00_tour": "quick"}
+    assert built_site["missing"] == ["01_policy_gradient_pong"]
+    start = index.read_text()
+    assert "deep reinforcement learning on a laptop CPU" in start  # the README's title
+    assert 'href="notebooks/00_tour.html"' in start  # the lesson table links the page, relatively
+    assert "results table: written by" in (REPO / "README.md").read_text()
+    assert "eval_return" in start  # the results table
+    missing = (root / "notebooks" / "01_policy_gradient_pong.html").read_text()
+    assert "--execute-missing" in missing
+
+    page = (root / "notebooks" / "00_tour.html").read_text()
+    assert page.count("<video") >= 3 and "data:video/mp4;base64," in page  # mediapy's videos survived
+    assert re.search(r'<img[^>]+src="\.\./_images/[^"]+\.png"', page)  # the plots
+    assert "rlcourse-rerun-note" in page and "application/vnd.jupyter.widget" not in page
+    assert "quick-mode" in page
+    assert "Exercise 0.1 `discounted_return`: passed" in page  # the check cell's output
+    # Everything local: no script, style or image from another host; MathJax comes with the site.
+    for html in root.rglob("*.html"):
+        text = html.read_text()
+        assert not re.search(r'(src|href)="(https?:)?//[^"]*\.(js|css|woff2?|png|svg)', text), html
+    assert (root / "_static" / "mathjax" / "MathJax.js").is_file()
+    assert not (root / "_sources").exists()
+
+
+def test_prepare_notebook_drops_widgets_and_notes_the_rerun_viewer():
+    notebook = nbformat.v4.new_notebook()
+    notebook.metadata["widgets"] = {"application/vnd.jupyter.widget-state+json": {}}
+    view = {"application/vnd.jupyter.widget-view+json": {"model_id": "x", "version_major": 2}}
+    notebook.cells = [
+        nbformat.v4.new_code_cell("rlcourse.show_rrd(path)", outputs=[
+            nbformat.v4.new_output("display_data", data=dict(view, **{"text/plain": "Viewer()"}))]),
+        nbformat.v4.new_code_cell("train()", outputs=[
+            nbformat.v4.new_output("display_data", data=dict(view, **{"text/plain": "steps: 100%|##| 10/10"}))]),
+        nbformat.v4.new_code_cell("bare()", outputs=[nbformat.v4.new_output("display_data", data=dict(view))]),
+    ]
+    prepared = site.prepare_notebook(notebook)
+    assert "widgets" not in prepared.metadata and "widgets" in notebook.metadata  # a copy
+    rerun, bar, bare = (cell.outputs for cell in prepared.cells)
+    assert "Rerun 3D recording" in rerun[0]["data"]["text/html"]
+    assert bar[0]["data"] == {"text/plain": "steps: 100%|##| 10/10"}
+    assert bare == []
+
+
+def test_lesson_page_opened_from_disk_in_chromium_shows_video_plot_and_math(built_site):
+    page_path = built_site["index"].parent / "notebooks" / "00_tour.html"
+    with chromium_browser() as browser:
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        requests = RequestLog(page)
+        failed = []
+        page.on("requestfailed", lambda request: failed.append(request.url)
+                if not request.url.startswith("about:") else None)
+        page.goto(page_path.as_uri(), wait_until="load")
+
+        plots = page.locator("img[src*='_images/']")
+        assert plots.count() >= 2, "expected the pendulum's angle and the learning curve"
+        assert plots.first.evaluate("img => img.complete && img.naturalWidth > 100"), "a plot did not load"
+
+        video = page.locator("video").first
+        video.scroll_into_view_if_needed()
+        video.evaluate("v => { v.muted = true; return v.play(); }")
+        facts = video.evaluate("""v => new Promise(resolve => { const first = v.currentTime;
+            setTimeout(() => resolve({readyState: v.readyState, duration: v.duration, width: v.videoWidth,
+                                      first, later: v.currentTime}), 700); })""")
+        assert facts["readyState"] >= 2 and facts["duration"] > 0 and facts["width"] > 0, facts
+        assert facts["later"] != facts["first"], f"the video does not play: {facts}"
+        page.screenshot(path=str(screenshot_dir() / "site_lesson00_video.png"))
+
+        # MathJax (from the site's own _static/) typesets the equations.
+        page.wait_for_function("() => document.querySelectorAll('.MathJax, .MathJax_Display').length > 0",
+                               timeout=20000)
+        page.locator(".rlcourse-rerun-note").scroll_into_view_if_needed()
+        page.screenshot(path=str(screenshot_dir() / "site_lesson00_rerun_note.png"))
+
+        page.goto(built_site["index"].as_uri(), wait_until="load")
+        page.locator("a[href='notebooks/00_tour.html']").first.click()
+        page.wait_for_url("**/notebooks/00_tour.html")
+
+        assert not failed, f"requests that failed: {failed}"
+        foreign = [url for url in requests.urls if not url.startswith(("file://", "data:", "blob:", "about:"))]
+        assert not foreign, f"the site asked other hosts: {foreign[:10]}"
