@@ -197,7 +197,7 @@ mathjax2_config = {{
 CSS = """\
 /* rlcourse site: videos and wide tables fit the page */
 video { max-width: 100%; height: auto; }
-.cell_output table { display: block; overflow-x: auto; }
+.cell_output table, .bd-article table { display: block; overflow-x: auto; }
 """
 
 

@@ -62,7 +62,10 @@ def require_browser() -> str:
     """The Chromium binary's path; skips the calling test, saying what to install, where it is missing."""
     path = chromium_path()
     if path is None:
-        pytest.skip(f"no Chromium found ({', '.join(CHROMIUM_CANDIDATES)}, RLCOURSE_CHROMIUM unset): {INSTALL_HINT}")
+        chosen = os.environ.get("RLCOURSE_CHROMIUM")
+        where = (f"RLCOURSE_CHROMIUM={chosen} is not a file" if chosen
+                 else f"none of {', '.join(CHROMIUM_CANDIDATES)} and no chromium on PATH")
+        pytest.skip(f"no Chromium for the browser tests ({where}): {INSTALL_HINT}")
     try:
         import playwright.sync_api  # noqa: F401
     except ImportError:

@@ -53,7 +53,7 @@ def jupyterlab(tmp_path):
                "--port-retries=0", f"--IdentityProvider.token={TOKEN}", f"--ServerApp.root_dir={root}",
                "--LabApp.expose_app_in_browser=True", "--LabApp.news_url=", "--LabApp.check_for_updates_class="
                "jupyterlab.NeverCheckForUpdate"]
-    if os.geteuid() == 0:
+    if getattr(os, "geteuid", lambda: 1)() == 0:  # root (CI, containers) must say so
         command.append("--allow-root")
     log = open(tmp_path / "jupyterlab.log", "w")
     server = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=root)

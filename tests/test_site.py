@@ -14,7 +14,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from browser_support import RequestLog, chromium_browser, screenshot_dir
+from browser_support import RequestLog, chromium_browser, require_browser, screenshot_dir
 from rlcourse import site
 
 REPO = Path(__file__).resolve().parent.parent
@@ -83,7 +83,13 @@ def test_prepare_notebook_drops_widgets_and_notes_the_rerun_viewer():
     assert bare == []
 
 
-def test_lesson_page_opened_from_disk_in_chromium_shows_video_plot_and_math(built_site):
+@pytest.fixture
+def browser_installed():
+    """Skips before the site is built where there is no browser to open it."""
+    return require_browser()
+
+
+def test_lesson_page_opened_from_disk_in_chromium_shows_video_plot_and_math(browser_installed, built_site):
     page_path = built_site["index"].parent / "notebooks" / "00_tour.html"
     with chromium_browser() as browser:
         page = browser.new_page(viewport={"width": 1280, "height": 900})
