@@ -170,6 +170,9 @@ class RerunRecorder:
     Attributes:
         recording: the underlying ``rr.RecordingStream``, for logging anything else
             (images, lidar rays, a target marker) with ``recording.set_time(...)`` and ``recording.log(...)``.
+            Give such markers names no body has (``world/goal_marker``, not ``world/goal`` when the
+            model has a body ``goal``): an entity under a body's path moves with the body, so a marker
+            logged in world coordinates there is drawn at twice its offset.
     """
 
     def __init__(self, model, application_id: str, roots: Sequence[str] = ("world",),
