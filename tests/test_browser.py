@@ -3,7 +3,8 @@
 Starts JupyterLab on 127.0.0.1 (a free port, a known token, a temp folder holding a copy of
 notebooks/00_tour.ipynb, quick mode through the environment conftest.py sets), opens the copy,
 runs all cells and checks what a learner would see: no cell failed, every ``<video>`` has frames
-and plays, the Rerun viewer drew the recording, the exercise's check cell printed its verdict, and
+and plays, the Rerun viewer drew the recording (and draws it again after the page is saved and
+reloaded), the exercise's check cell printed its verdict, and
 the page asked no host but this machine for anything, except the one the Rerun viewer always asks
 (``api.github.com``, for its latest release; refused here and on an offline machine, harmlessly).
 A screenshot goes to ``runs/browser_tests/`` (git-ignored). Skips where Chromium is not installed.
@@ -116,6 +117,25 @@ def _output_text(output: dict) -> str:
     return "".join(data.get("text/plain", ""))
 
 
+def _viewer_drawn(page, screenshot_name: str, timeout_s: float = 60) -> tuple[bool, dict]:
+    """Wait until the page's first Rerun viewer shows the pendulum; (drawn?, pixel facts), screenshot saved."""
+    canvas = page.locator(".jp-OutputArea-output canvas").first
+    canvas.wait_for(timeout=timeout_s * 1000)
+    canvas.scroll_into_view_if_needed()
+    deadline = time.monotonic() + timeout_s
+    while True:
+        shot = canvas.screenshot()
+        stats = image_stats(shot)
+        # Drawn: not one flat colour, and the pendulum's red bob (rgba 0.9 0.3 0.2) is in the 3D
+        # view, which an empty viewer (no recording, or still loading) never shows.
+        drawn = stats["std"] > 20 and stats["colours"] > 200 and stats["red_pixels"] >= 80
+        if drawn or time.monotonic() > deadline:
+            break
+        time.sleep(2)
+    (screenshot_dir() / screenshot_name).write_bytes(shot)
+    return drawn, stats
+
+
 def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
     base, root = jupyterlab
     started = time.monotonic()
@@ -168,24 +188,27 @@ def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
             assert facts["later"] != facts["first"], f"video {index} does not play: {facts}"
 
         # 4. The Rerun viewer drew the recording: its canvas is neither blank nor an empty viewer.
-        canvas = page.locator(".jp-OutputArea-output canvas").first
-        canvas.scroll_into_view_if_needed()
-        deadline = time.monotonic() + 60
-        while True:
-            shot = canvas.screenshot()
-            stats = image_stats(shot)
-            # Drawn: not one flat colour, and the pendulum's red bob (rgba 0.9 0.3 0.2) is in the 3D
-            # view, which an empty viewer (no recording, or still loading) never shows.
-            drawn = stats["std"] > 20 and stats["colours"] > 200 and stats["red_pixels"] >= 80
-            if drawn or time.monotonic() > deadline:
-                break
-            time.sleep(2)
-        (screenshot_dir() / "lesson00_rerun_viewer.png").write_bytes(shot)
+        drawn, stats = _viewer_drawn(page, "lesson00_rerun_viewer.png")
         page.screenshot(path=str(screenshot_dir() / "lesson00_jupyterlab.png"))
         assert drawn, (f"the Rerun viewer's canvas looks blank or empty: {stats} "
                        f"(see {screenshot_dir() / 'lesson00_rerun_viewer.png'})")
 
-        # 5. Nothing but this machine was asked for anything (beyond the documented host).
+        # 5. Reloaded with the kernel still running, the page's viewer shows the recording again
+        # (the README says the inline viewer lives as long as the kernel). Saved first, as JupyterLab's
+        # autosave does every two minutes: a page reloaded unsaved shows the file, which has no outputs.
+        page.evaluate("() => window.jupyterapp.commands.execute('docmanager:save')")
+        time.sleep(2)
+        page.reload(wait_until="domcontentloaded")
+        state = _wait_for(page, lambda s: s["kernel"] == "idle" and s["cells"], 90, "the reloaded notebook")
+        viewer_cell = next(i for i, c in enumerate(state["cells"]) if "rlcourse.show_rrd(" in c["source"])
+        page.evaluate(f"() => window.jupyterapp.shell.currentWidget.content.scrollToItem({viewer_cell}, 'center')")
+        time.sleep(3)
+        page.screenshot(path=str(screenshot_dir() / "lesson00_jupyterlab_reloaded.png"))
+        drawn, stats = _viewer_drawn(page, "lesson00_rerun_viewer_reloaded.png")
+        assert drawn, (f"after a reload the Rerun viewer is empty: {stats} "
+                       f"(see {screenshot_dir() / 'lesson00_rerun_viewer_reloaded.png'})")
+
+        # 6. Nothing but this machine was asked for anything (beyond the documented host).
         foreign = requests.foreign(ALLOWED_FOREIGN_HOSTS)
         assert not foreign, f"the page made requests to other hosts: {foreign[:10]}"
         hosts = sorted({urlsplit(url).netloc for url in requests.urls})
