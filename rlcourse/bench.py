@@ -92,6 +92,47 @@ def results_table(records: list[dict]) -> str:
     return "\n".join(rows)
 
 
+# What a person reads first, per lesson: (metric, what it measures, the lesson's target, how to show it:
+# "fraction" is shown as a percentage, "%" is one already, "number" as it is).
+# The lessons state these targets at their top; every other metric stays in results/NN.json.
+HEADLINES: dict[str, list[tuple[str, str, str, str]]] = {
+    "00": [("eval_return", "evaluation return (1,000 = pole balanced throughout)", "1,000", "number")],
+    "01": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "number")],
+    "02": [("percent_of_pd", "return, % of the PD controller's, 10 unseen starts", ">= 90% within 20 min", "%"),
+           ("crashes", "crashes in those flights", "0", "number"),
+           ("position_error_m", "position error over the last 5 s (m)", "< 0.10", "number")],
+    "03": [("default_success", "default level: goals reached, 500 unseen layouts", ">= 97% after 10 min", "fraction"),
+           ("default_collisions", "default level: collisions", "<= 2%", "fraction"),
+           ("hard_success", "hard level: goals reached", ">= 85% within 20 min", "fraction")],
+    "04": [("position_success_1min", "position reach: success within 0.05 m, 1000 targets", ">= 99% after 1 min",
+            "fraction"),
+           ("position_median_mm", "position reach: median final distance (mm)", "< 5 after 5 min", "number"),
+           ("pose_success", "pose reach: success (0.02 m and 0.1 rad)", ">= 95% after 10 min", "fraction")],
+    "05": [("hopper_dagger_percent", "Hopper: DAgger's return, % of the expert's", "see the lesson", "%"),
+           ("walker2d_dagger_percent", "Walker2d: DAgger's return, % of the expert's", "see the lesson", "%"),
+           ("walker2d_bc_percent", "Walker2d: behaviour cloning, % of the expert's", "see the lesson", "%")],
+}
+
+
+def headline_table(records: list[dict]) -> str:
+    """A markdown table of each lesson's headline numbers against its target (median over seeds, range)."""
+    if not records:
+        return "No results yet: run `python -m rlcourse.bench`."
+    rows = ["| lesson | what is measured | target | result: median over seeds (range) | seeds |",
+            "| --- | --- | --- | --- | --- |"]
+    for lesson, summary in lesson_summaries(records).items():
+        seeds = " ".join(map(str, summary["seeds"]))
+        for name, what, target, kind in HEADLINES.get(lesson, []):
+            metric = summary["metrics"].get(name)
+            if metric is None:
+                continue
+            values = [v * 100 if kind == "fraction" and isinstance(v, (int, float)) else v
+                      for v in metric["per_seed"].values()]
+            shown = _median_range(values, unit="" if kind == "number" else "%")
+            rows.append(f"| {lesson} | {what} | {target} | {shown} | {seeds} |")
+    return "\n".join(rows)
+
+
 def lesson_summaries(records: list[dict]) -> dict[str, dict]:
     """Per lesson, over its full-budget seeds: each metric's median, min, max and value per seed.
 
@@ -190,11 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     except ResultsError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    table = results_table(records)
-    print(table)
+    print(results_table(records))
     write_summaries(records, args.results_dir)
-    if args.readme:
-        update_readme(table)
+    if args.readme:  # the README shows the headline numbers; results/NN.json holds every metric
+        update_readme(headline_table(records))
     return 0
 
 

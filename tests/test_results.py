@@ -183,3 +183,17 @@ def test_a_record_says_in_words_where_it_went(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("RLCOURSE_QUICK", "1")
     path = rlcourse.record_result("00", env_steps=1, wall_time_s=1, seed=0, score=0)
     assert f"saved as a quick-mode record (never a benchmark number) in {path}" in capsys.readouterr().out
+
+
+def test_the_headline_table_shows_each_lessons_numbers_against_its_target(tmp_path, monkeypatch):
+    from rlcourse.bench import headline_table
+
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    for seed, success in [(0, 0.988), (1, 0.996), (2, 0.988)]:
+        rlcourse.record_result("03", env_steps=1, wall_time_s=1, seed=seed, default_success=success,
+                               default_collisions=0.0, hard_success=0.87, not_a_headline=5)
+    table = headline_table(read_results(tmp_path))
+    assert ("| 03 | default level: goals reached, 500 unseen layouts | >= 97% after 10 min | 98.8% (98.8 to 99.6) "
+            "| 0 1 2 |") in table
+    assert "not_a_headline" not in table and "| 03 | hard level: goals reached | >= 85% within 20 min | 87% |" in table
