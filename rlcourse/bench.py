@@ -108,9 +108,9 @@ HEADLINES: dict[str, list[tuple[str, str, str, str]]] = {
             "fraction"),
            ("position_median_mm", "position reach: median final distance (mm)", "< 5 after 5 min", "number"),
            ("pose_success", "pose reach: success (0.02 m and 0.1 rad)", ">= 95% after 10 min", "fraction")],
-    "05": [("hopper_dagger_percent", "Hopper: DAgger's return, % of the expert's", "see the lesson", "%"),
-           ("walker2d_dagger_percent", "Walker2d: DAgger's return, % of the expert's", "see the lesson", "%"),
-           ("walker2d_bc_percent", "Walker2d: behaviour cloning, % of the expert's", "see the lesson", "%")],
+    "05": [("hopper_dagger_percent", "Hopper: DAgger's return, % of the expert's", ">= 90%, lesson < 15 min", "%"),
+           ("walker2d_dagger_percent", "Walker2d: DAgger's return, % of the expert's", ">= 90%, lesson < 15 min", "%"),
+           ("walker2d_bc_percent", "Walker2d: behaviour cloning from the same data, for comparison", "", "%")],
 }
 
 

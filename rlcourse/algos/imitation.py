@@ -400,8 +400,8 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
 
     Iteration 0 trains on the expert data alone (behaviour cloning). Each later iteration rolls
     out the current learner for ``dagger_steps`` steps, relabels those states with the expert's
-    actions, adds them to the buffer and continues training the same network (retraining from
-    scratch each time did worse in the issue's prototype). After every iteration the learner
+    actions, adds them to the buffer and continues training the same network (not a fresh one:
+    see results/05_research.md). After every iteration the learner
     flies ``eval_episodes`` episodes from ``eval_seed`` on.
 
     Args:
