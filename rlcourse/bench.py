@@ -199,7 +199,7 @@ def update_readme(table: str, readme: Path = REPO_ROOT / "README.md") -> None:
         raise SystemExit(f"README.md has no results table markers ({README_BEGIN} ... {README_END}).")
     head, rest = text.split(README_BEGIN, 1)
     _, tail = rest.split(README_END, 1)
-    readme.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
+    atomic_write_bytes(readme, f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}".encode())
 
 
 def main(argv: list[str] | None = None) -> int:
