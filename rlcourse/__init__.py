@@ -35,6 +35,7 @@ def __getattr__(name):
         "RerunRecorder": "rlcourse.rerun_recording", "show_rrd": "rlcourse.rerun_recording",
         "lesson_blueprint": "rlcourse.rerun_recording", "robot_view": "rlcourse.rerun_recording",
         "plot_learning_curve": "rlcourse.plotting", "LiveLearningCurve": "rlcourse.plotting",
+        "plot_training_signals": "rlcourse.plotting", "Signal": "rlcourse.plotting",
     }
     if name in lazy:
         import importlib

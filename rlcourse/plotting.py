@@ -1,9 +1,10 @@
-"""Learning curves: a mean line with a band over seeds or episodes, static or updating live."""
+"""Learning curves (a mean line with a band over seeds or episodes, static or updating live) and training signals."""
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -116,3 +117,72 @@ class LiveLearningCurve:
         """Draw the final curve and return the figure."""
         self._draw()
         return self.fig
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One training signal to plot: ``field`` of a trainer's history against ``x``.
+
+    Attributes:
+        field: the history's list to plot (``"approx_kl"``, ``"mean_q"``, ...).
+        title: what the small plot is called.
+        x: the history's list for the horizontal axis (same length as ``field``).
+        healthy: (low, high): a band shaded as what a healthy run shows, or None.
+        log: a logarithmic vertical axis.
+    """
+
+    field: str
+    title: str
+    x: str = "env_steps"
+    healthy: tuple[float, float] | None = None
+    log: bool = False
+
+
+def _history_list(history, name: str) -> np.ndarray:
+    values = history.get(name) if isinstance(history, Mapping) else getattr(history, name, None)
+    if values is None:
+        raise KeyError(f"the history has no field {name!r}")
+    return np.asarray(values, dtype=float)
+
+
+def plot_training_signals(runs: Mapping[str, object], signals: Sequence[Signal], *, ncols: int = 3,
+                          xlabel: str = "env steps", suptitle: str | None = None):
+    """A grid of small plots, one per signal, one line per run (for reading a run's health).
+
+    Args:
+        runs: label -> a trainer's history (an object with list attributes, or a dict of lists),
+            e.g. ``{"your run": history, "planted bug": buggy_history}``.
+        signals: what to plot (:class:`Signal`); a signal a run's history lacks is an error.
+        ncols: plots per row.
+
+    Returns:
+        The matplotlib Figure.
+    """
+    if not runs:
+        raise ValueError("runs is empty: give at least one {label: history}")
+    if not signals:
+        raise ValueError("signals is empty: give at least one Signal")
+    nrows = -(-len(signals) // ncols)
+    fig, axes = plt.subplots(nrows, min(ncols, len(signals)), figsize=(4.2 * min(ncols, len(signals)), 2.8 * nrows),
+                             squeeze=False)
+    for ax, signal in zip(axes.flat, signals):
+        for label, history in runs.items():
+            x, y = _history_list(history, signal.x), _history_list(history, signal.field)
+            if len(x) != len(y):
+                raise ValueError(f"{label!r}: {signal.field!r} has {len(y)} entries but {signal.x!r} has {len(x)}")
+            ax.plot(x, y, label=label, linewidth=1.2)
+        if signal.healthy is not None:
+            ax.axhspan(*signal.healthy, color="tab:green", alpha=0.12, linewidth=0, label="healthy")
+        if signal.log:
+            ax.set_yscale("log")
+        ax.set_title(signal.title, fontsize=10)
+        ax.set_xlabel(xlabel, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(signals):]:
+        ax.set_visible(False)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), bbox_to_anchor=(0.5, 1.0), frameon=False)
+    if suptitle:
+        fig.suptitle(suptitle, y=1.06)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig

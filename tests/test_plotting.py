@@ -38,3 +38,30 @@ def test_nan_points_are_gaps_without_warnings():
         warnings.simplefilter("error")
         ax = plot_learning_curve([0, 1, 2], [[np.nan, 1, 2], [np.nan, 3, 4]])
     assert np.isnan(ax.get_lines()[0].get_ydata()[0])
+
+
+def test_training_signals_one_plot_per_signal_one_line_per_run():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from rlcourse.plotting import Signal, plot_training_signals
+
+    healthy = {"env_steps": [1, 2, 3], "approx_kl": [0.01, 0.02, 0.01], "entropy": [1.0, 0.9, 0.8]}
+    broken = {"env_steps": [1, 2, 3], "approx_kl": [0.1, 0.3, 0.5], "entropy": [1.0, 0.5, 0.1]}
+    fig = plot_training_signals({"healthy": healthy, "broken": broken},
+                                [Signal("approx_kl", "KL", healthy=(0.0, 0.03), log=True), Signal("entropy", "entropy")])
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in visible] == ["KL", "entropy"]
+    assert all(len(ax.get_lines()) == 2 for ax in visible)
+    assert visible[0].get_yscale() == "log"
+
+
+def test_training_signals_say_what_is_missing():
+    import pytest
+
+    from rlcourse.plotting import Signal, plot_training_signals
+
+    with pytest.raises(KeyError, match="no field 'approx_kl'"):
+        plot_training_signals({"run": {"env_steps": [1]}}, [Signal("approx_kl", "KL")])
+    with pytest.raises(ValueError, match="has 1 entries but 'env_steps' has 2"):
+        plot_training_signals({"run": {"env_steps": [1, 2], "x": [1]}}, [Signal("x", "x")])

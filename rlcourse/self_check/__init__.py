@@ -1,0 +1,168 @@
+"""Self-checks: short quizzes that say right or wrong, and the find-the-bug exercises.
+
+Each lesson's questions live in ``rlcourse.self_check.lesson_NN`` as :class:`Quiz` objects
+(``QUIZ``, and in an algorithm lesson ``FIND_THE_BUG`` with the planted bug's run). In a lesson::
+
+    from rlcourse.self_check import lesson_01
+    lesson_01.QUIZ                      # a cell ending in a quiz shows its questions
+
+    def my_answers() -> dict:
+        \"\"\"Your answers: {question number: a choice letter, or a number}.\"\"\"
+        # BEGIN SOLUTION
+        return {1: "b", 2: 0.25}
+        # END SOLUTION
+
+    lesson_01.QUIZ.grade(my_answers)    # says, per question, right (and why) or not yet (a hint)
+
+The answers sit in the library, not in the notebook, so that reading the lesson does not give
+them away; a learner who opens this package finds them, as they would a textbook's back pages.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+RIGHT, WRONG, UNANSWERED = "right", "not yet", "not answered"
+
+
+@dataclass(frozen=True)
+class Question:
+    """One question: multiple choice (``choices`` given) or a number (``choices`` None).
+
+    Attributes:
+        text: the question, in Markdown.
+        answer: the right choice's letter, or the right number.
+        explanation: why that is the answer (Markdown), shown once it is answered right.
+        choices: letter -> the choice's text (Markdown); None for a question answered by a number.
+        tolerance: for a number, how far from ``answer`` still counts as right.
+        hint: shown when the answer is wrong; it points at the section to reread, not the answer.
+    """
+
+    text: str
+    answer: str | float
+    explanation: str
+    choices: Mapping[str, str] | None = None
+    tolerance: float = 0.0
+    hint: str = ""
+
+    def __post_init__(self):
+        if self.choices is not None:
+            if not self.choices or self.answer not in self.choices:
+                raise ValueError(f"the answer {self.answer!r} is not one of the choices {list(self.choices)}")
+        elif isinstance(self.answer, str) or not math.isfinite(float(self.answer)):
+            raise ValueError(f"a question without choices needs a number as its answer, got {self.answer!r}")
+        if self.tolerance < 0:
+            raise ValueError(f"tolerance must be >= 0, got {self.tolerance!r}")
+
+    def judge(self, given) -> tuple[str, str]:
+        """(status, message) for the answer ``given``: status is "right", "not yet" or "not answered"."""
+        if given is None or (isinstance(given, str) and not given.strip()):
+            return UNANSWERED, "not answered yet."
+        if self.choices is not None:
+            letter = str(given).strip().lower().rstrip(")").lstrip("(")
+            letters = [str(key).lower() for key in self.choices]
+            if letter not in letters:
+                return WRONG, f"{given!r} is not one of the choices: answer with one of {', '.join(map(repr, self.choices))}."
+            if letter == str(self.answer).lower():
+                return RIGHT, self.explanation
+            return WRONG, self.hint or "not this one: reread the section and try again."
+        if isinstance(given, bool) or not isinstance(given, (int, float)) and not hasattr(given, "__float__"):
+            return WRONG, f"this question asks for a number, got {given!r}."
+        value = float(given)
+        if not math.isfinite(value):
+            return WRONG, f"this question asks for a finite number, got {given!r}."
+        if abs(value - float(self.answer)) <= self.tolerance + 1e-12 * max(1.0, abs(float(self.answer))):
+            return RIGHT, self.explanation
+        return WRONG, self.hint or "not this number: reread the section and try again."
+
+
+@dataclass(frozen=True)
+class QuizResult:
+    """What :meth:`Quiz.grade` found: ``statuses[number]`` is "right", "not yet" or "not answered"."""
+
+    title: str
+    statuses: dict[int, str]
+    messages: dict[int, str]
+
+    @property
+    def right(self) -> int:
+        return sum(status == RIGHT for status in self.statuses.values())
+
+    @property
+    def all_right(self) -> bool:
+        return self.right == len(self.statuses)
+
+    def __str__(self) -> str:
+        lines = [f"{self.title}: {self.right} of {len(self.statuses)} right"]
+        for number, status in self.statuses.items():
+            lines.append(f"  {number}. {status}: {self.messages[number]}")
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Quiz:
+    """A few numbered questions (numbered from 1) that :meth:`grade` marks right or wrong."""
+
+    title: str
+    questions: tuple[Question, ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        if not self.questions:
+            raise ValueError("a quiz needs at least one question")
+
+    def markdown(self) -> str:
+        """The questions as Markdown, numbered, with their choices."""
+        parts = [f"**{self.title}**"]
+        for number, question in enumerate(self.questions, start=1):
+            parts.append(f"{number}. {question.text}" + ("" if question.choices else " *(a number)*"))
+            for letter, choice in (question.choices or {}).items():
+                parts.append(f"    - **({letter})** {choice}")
+        return "\n".join(parts)
+
+    def _repr_markdown_(self) -> str:
+        return self.markdown()
+
+    def __str__(self) -> str:
+        return self.markdown()
+
+    def grade(self, answers: Mapping[int, object] | Callable[[], Mapping[int, object]], *,
+              show: bool = True) -> QuizResult:
+        """Mark ``answers`` ({question number: letter or number}, or a function returning that).
+
+        A function that still raises ``NotImplementedError`` (the stub) counts as nothing
+        answered. Prints one line per question unless ``show`` is False.
+
+        Raises:
+            TypeError: ``answers`` is not a dict (or a function returning one).
+            KeyError: an answer is given for a question that does not exist.
+        """
+        if callable(answers):
+            try:
+                answers = answers()
+            except NotImplementedError:
+                answers = {}
+        if answers is None:
+            answers = {}
+        if not isinstance(answers, Mapping):
+            raise TypeError(f"answers must be a dict {{question number: answer}}, like {{1: 'b', 2: 0.5}}; "
+                            f"got {type(answers).__name__}")
+        numbers = range(1, len(self.questions) + 1)
+        given = {}
+        for key, value in answers.items():
+            try:
+                number = int(key)
+            except (TypeError, ValueError):
+                number = None
+            if number not in numbers or isinstance(key, bool):
+                raise KeyError(f"there is no question {key!r} in {self.title!r}: the questions are numbered "
+                               f"1 to {len(self.questions)}")
+            given[number] = value
+        statuses, messages = {}, {}
+        for number, question in zip(numbers, self.questions):
+            statuses[number], messages[number] = question.judge(given.get(number))
+        result = QuizResult(self.title, statuses, messages)
+        if show:
+            print(result, flush=True)
+        return result
