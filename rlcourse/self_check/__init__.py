@@ -100,6 +100,31 @@ class QuizResult:
             lines.append(f"  {number}. {status}: {self.messages[number]}")
         return "\n".join(lines)
 
+    def markdown(self) -> str:
+        lines = [f"**{self.title}: {self.right} of {len(self.statuses)} right**", ""]
+        for number, status in self.statuses.items():
+            lines.append(f"{number}. **{status}.** {self.messages[number]}")
+        return "\n".join(lines)
+
+    def _repr_markdown_(self) -> str:
+        return self.markdown()
+
+
+def _show(result: QuizResult) -> None:
+    """As Markdown (the maths typeset) in a notebook, as text elsewhere."""
+    try:
+        from IPython import get_ipython
+
+        shell = get_ipython()
+    except ImportError:
+        shell = None
+    if shell is not None and getattr(shell, "kernel", None) is not None:
+        from IPython.display import Markdown, display
+
+        display(Markdown(result.markdown()))
+    else:
+        print(result, flush=True)
+
 
 @dataclass(frozen=True)
 class Quiz:
@@ -132,7 +157,7 @@ class Quiz:
         """Mark ``answers`` ({question number: letter or number}, or a function returning that).
 
         A function that still raises ``NotImplementedError`` (the stub) counts as nothing
-        answered. Prints one line per question unless ``show`` is False.
+        answered. Shows one line per question (Markdown in a notebook) unless ``show`` is False.
 
         Raises:
             TypeError: ``answers`` is not a dict (or a function returning one).
@@ -164,5 +189,5 @@ class Quiz:
             statuses[number], messages[number] = question.judge(given.get(number))
         result = QuizResult(self.title, statuses, messages)
         if show:
-            print(result, flush=True)
+            _show(result)
         return result
