@@ -383,13 +383,38 @@ class ImitationConfig:
 class ImitationHistory:
     """One entry per evaluation: 0 is behaviour cloning, 1..n the DAgger iterations."""
 
+    iteration: list[int] = field(default_factory=list)
+    """0 for behaviour cloning, then 1..n (the horizontal axis of the training signals)"""
     mean_return: list[float] = field(default_factory=list)
     std_return: list[float] = field(default_factory=list)
     forward_return: list[float] = field(default_factory=list)
     """mean of the episodes' forward-progress reward (see :class:`Trajectory`)"""
     dataset_size: list[int] = field(default_factory=list)
+    """pairs in the buffer the iteration trained on"""
     final_loss: list[float] = field(default_factory=list)
-    """the last gradient step's loss of each iteration"""
+    """the last gradient step's loss of each iteration (one batch: noisy)"""
+    buffer_loss: list[float] = field(default_factory=list)
+    """the learner's mean squared error on every pair of the buffer after the iteration's training
+    (the BC loss, measured on all of the data instead of one batch)"""
+    expert_disagreement: list[float] = field(default_factory=list)
+    """mean squared difference between the expert's actions (clipped as :func:`relabel` does) and the
+    learner's, on the states of the iteration's evaluation episodes: the learner's error on the states
+    it reaches itself, measured against the expert whatever the buffer's labels are"""
+
+
+@torch.no_grad()
+def _buffer_loss(policy: MLPPolicy, buffer: ReplayBuffer) -> float:
+    """The mean squared error of ``policy``'s actions against the buffer's labels, over every pair (no gradient)."""
+    predicted = policy(torch.as_tensor(buffer.observations, dtype=torch.float32))
+    return float(torch.mean((predicted - torch.as_tensor(buffer.actions, dtype=torch.float32)) ** 2))
+
+
+def _expert_disagreement(trajectories: list[Trajectory], expert: Callable[[np.ndarray], np.ndarray],
+                         action_space: gym.spaces.Box) -> float:
+    """Mean squared difference between the expert's actions and the actions taken, on the states of ``trajectories``."""
+    states = np.concatenate([t.observations for t in trajectories])
+    taken = np.concatenate([t.actions for t in trajectories])
+    return float(np.mean((relabel(states, expert, action_space) - taken) ** 2))
 
 
 def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config: ImitationConfig | None = None,
@@ -448,11 +473,14 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
                 loss = functions.bc_update(policy, optimizer, *functions.sample(buffer, config.batch_size, rng))
             evaluation = evaluate_policy(env, policy.policy, config.eval_episodes, config.episode_length,
                                          config.eval_seed)
+            history.iteration.append(iteration)
             history.mean_return.append(float(np.mean([t.episode_return for t in evaluation])))
             history.std_return.append(float(np.std([t.episode_return for t in evaluation])))
             history.forward_return.append(float(np.mean([t.forward_return for t in evaluation])))
             history.dataset_size.append(len(buffer))
             history.final_loss.append(loss)
+            history.buffer_loss.append(_buffer_loss(policy, buffer))
+            history.expert_disagreement.append(_expert_disagreement(evaluation, expert, env.action_space))
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(ret=f"{history.mean_return[-1]:.0f}", data=len(buffer))
