@@ -13,7 +13,8 @@ _choose_gl_backend()
 # kernel starts, not from a CDN: it works with no internet and stores nothing in the notebook.
 _os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
 
-from rlcourse.mujoco_log import MujocoWarning, route_mujoco_warnings as _route_mujoco_warnings  # noqa: E402,F401
+from rlcourse.mujoco_log import MujocoWarning  # noqa: E402
+from rlcourse.mujoco_log import route_mujoco_warnings as _route_mujoco_warnings  # noqa: E402
 
 _route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the learner's folder: MuJoCo's warnings become Python warnings
 import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)

@@ -75,7 +75,7 @@ class MujocoFrames:
     def close(self) -> None:
         self._renderer.close()
 
-    def __enter__(self) -> "MujocoFrames":
+    def __enter__(self) -> MujocoFrames:
         return self
 
     def __exit__(self, *exc) -> None:

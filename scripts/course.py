@@ -165,7 +165,7 @@ def venv_works(venv: Path) -> bool:
     if not python.exists():
         return False
     try:
-        out = subprocess.run([str(python), "-c", "import sys; print(sys.version_info >= %r)" % (MIN_PYTHON,)],
+        out = subprocess.run([str(python), "-c", f"import sys; print(sys.version_info >= {MIN_PYTHON!r})"],
                              capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.SubprocessError):
         return False

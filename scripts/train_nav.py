@@ -15,9 +15,9 @@ import json
 import time
 from pathlib import Path
 
-import rlcourse  # noqa: F401  (MUJOCO_GL first)
 import torch
 
+import rlcourse  # noqa: F401  (MUJOCO_GL first)
 from rlcourse.algos import ppo
 from rlcourse.envs.diff_drive_nav import DiffDriveNavVectorEnv
 from rlcourse.evaluation import evaluate_vector_env

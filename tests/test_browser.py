@@ -23,7 +23,6 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 import pytest
-
 from browser_support import RequestLog, chromium_browser, free_port, image_stats, require_browser, screenshot_dir
 
 REPO = Path(__file__).resolve().parent.parent

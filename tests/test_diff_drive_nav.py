@@ -86,7 +86,7 @@ def test_driving_straight_at_the_goal_earns_progress_and_reaches_it():
     env = DiffDriveNavEnv()
     obs, _ = env.reset(seed=0, options={"layout": empty_arena(robot_pose=(-2.0, 0.5, 0.0), goal=(1.0, 0.5))})
     progress, info = [], {}
-    for step in range(100):
+    for step in range(100):  # noqa: B007 (step is read after the loop)
         obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0], dtype=np.float32))
         progress.append(info["reward_progress"])
         assert reward == pytest.approx(sum(info[f"reward_{k}"] for k in ("progress", "step", "collision", "goal",
@@ -140,7 +140,7 @@ def test_the_stalled_input_counts_steps_without_moving_and_resets_once_the_robot
         stalled.append(obs[STALLED])
     np.testing.assert_allclose(stalled[:30], np.arange(1, 31) / 30, atol=1e-6)
     assert stalled[30:] == [1.0] * 10  # capped
-    for step in range(10):  # then forward at 0.5 m/s: 0.1 m takes 3-4 steps (it accelerates first)
+    for step in range(10):  # noqa: B007 (read after the loop); then forward at 0.5 m/s: 0.1 m takes 3-4 steps (it accelerates first)
         obs, *_ = env.step(np.array([1.0, 0.0]))
         if obs[STALLED] == 0.0:
             break
@@ -162,7 +162,7 @@ def test_stall_counter_keeps_one_count_per_robot():
 def test_a_collision_ends_the_episode_with_the_penalty():
     env = DiffDriveNavEnv(collision_reward=-7.0, slowdown_distance=0.0)  # no speed limiter to stop it
     env.reset(options={"layout": empty_arena(goal=(-2.0, -2.0), obstacles={"post01": (0.8, 0.0, 0.0)})})
-    for step in range(40):
+    for _ in range(40):
         obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0]))
         if terminated:
             break

@@ -5,6 +5,7 @@ import copy
 import gymnasium as gym
 import numpy as np
 import pytest
+from classic_pong import classic_prepro  # tests/ is on the path under pytest
 from gymnasium.utils.env_checker import check_env
 
 import rlcourse.envs  # noqa: F401  (registers rlcourse/PixelPong-v0)
@@ -15,9 +16,6 @@ from rlcourse.envs.pixel_pong import (
     WALL_COLOR,
     PixelPongEnv,
 )
-
-
-from classic_pong import classic_prepro  # noqa: E402  (tests/ is on the path under pytest)
 
 
 def play(env, actions, seed):
@@ -130,7 +128,7 @@ def test_rewards_scores_and_game_end():
 def test_truncation_caps_the_game():
     env = PixelPongEnv(max_episode_steps=40, opponent_speed=0.0)
     env.reset(seed=0)
-    for step in range(40):
+    for _ in range(40):
         _, _, terminated, truncated, _ = env.step(0)
         assert not terminated
     assert truncated

@@ -132,7 +132,7 @@ def test_reward_terms_are_in_info_and_sum_to_the_reward():
 def test_motors_off_is_a_crash_on_the_floor():
     env = QuadrotorHoverEnv(**STILL)
     env.reset(seed=0)
-    for step in range(200):
+    for step in range(200):  # noqa: B007 (step is read after the loop)
         obs, reward, terminated, truncated, info = env.step(-np.ones(4))
         if terminated:
             break

@@ -18,8 +18,8 @@ def test_quaternion_order_is_converted():
 
 
 def test_a_rollout_is_saved_as_an_rrd_file_with_poses_and_scalars(tmp_path):
-    import subprocess
     import shutil
+    import subprocess
 
     model = mujoco.MjModel.from_xml_string(PENDULUM_XML)
     data = mujoco.MjData(model)

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import nbformat
 import pytest
-
 from browser_support import RequestLog, chromium_browser, require_browser, screenshot_dir
+
 from rlcourse import site
 
 REPO = Path(__file__).resolve().parent.parent

@@ -433,10 +433,6 @@ class History:
         for name, value in row.items():
             getattr(self, name).append(value)
 
-    def last(self) -> dict[str, float]:
-        """The latest row as a dict."""
-        return {name: values[-1] for name, values in asdict(self).items() if values}
-
     def as_dict(self) -> dict[str, list]:
         return asdict(self)
 

@@ -20,12 +20,12 @@ import mujoco
 import numpy as np
 
 from rlcourse.envs.arm_reach import (
+    HOME,
     JOINT_POSITIONS,
     MODEL_PATH,
+    OBSERVATION_SIZE,
     ORIENTATION_ERROR,
     POSITION_ERROR,
-    HOME,
-    OBSERVATION_SIZE,
     joint_actions,
 )
 

@@ -463,7 +463,7 @@ class ArmReachVectorEnv(BatchedVectorEnv):
         self._previous_action = np.zeros((self.num_envs, 7))
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
 
-    def __deepcopy__(self, memo) -> "ArmReachVectorEnv":
+    def __deepcopy__(self, memo) -> ArmReachVectorEnv:
         twin = ArmReachVectorEnv.__new__(ArmReachVectorEnv)
         memo[id(self)] = twin
         for name, value in self.__dict__.items():

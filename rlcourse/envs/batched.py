@@ -24,13 +24,13 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
         num_envs: how many sub-envs.
         nthread: MuJoCo threads for the physics (0: one per CPU core).
         env_kwargs: the single env's keyword arguments, except rendering ones.
-        persistent: keep one MjData per sub-env in the batch (see ``mujoco.batch.Batch``).
+
+    The batch is persistent (one MjData per sub-env, kept between steps; see ``mujoco.batch.Batch``).
     """
 
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, env_class: type, num_envs: int, nthread: int, env_kwargs: dict[str, Any],
-                 persistent: bool = True):
+    def __init__(self, env_class: type, num_envs: int, nthread: int, env_kwargs: dict[str, Any]):
         for name, value, least in (("num_envs", num_envs, 1), ("nthread", nthread, 0)):
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < least:
                 raise ValueError(f"{name} must be a whole number of at least {least} (an int), got {value!r}")
@@ -43,7 +43,7 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = self.env.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.batch = mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=persistent)
+        self.batch = mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=True)
         self._rngs: list[np.random.Generator] = []
 
     def _seed_generators(self, seed: int | list[int] | None) -> None:
