@@ -9,6 +9,19 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 
+WINDOW_POINTS = 10  # the points band="window" takes the standard deviation over
+
+
+def _rolling_std(values: np.ndarray, window: int) -> np.ndarray:
+    """(T,) the standard deviation of the ``window`` points centred on each point (NaNs skipped)."""
+    half = window // 2
+    out = np.full(len(values), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for i in range(len(values)):
+            out[i] = np.nanstd(values[max(0, i - half): i - half + window])
+    return out
+
 
 def plot_learning_curve(x: Sequence[float], returns, *, label: str | None = None, ax=None,
                         band: str = "std", xlabel: str = "env steps", ylabel: str = "return",
@@ -17,9 +30,11 @@ def plot_learning_curve(x: Sequence[float], returns, *, label: str | None = None
 
     Args:
         x: (T,) the horizontal axis (env steps, updates, seconds).
-        returns: (T,) one run, or (runs, T) several seeds; the band is over runs.
-            For one run, ``band="window"`` shades a rolling std over 10 points instead.
-        band: ``"std"`` (mean +- one standard deviation), ``"minmax"`` or ``"none"``.
+        returns: (T,) one run, or (runs, T) several seeds.
+        band: over several runs, ``"std"`` (mean +- one standard deviation over runs) or
+            ``"minmax"``; for one run, ``"window"`` (+- the standard deviation of the 10 points
+            centred on each point, a measure of how noisy the curve is there); ``"none"`` for no band.
+            A band that needs several runs is not drawn for one (and ``"window"`` not for several).
         ax: draw into this matplotlib Axes; a new figure when None.
 
     Returns:
@@ -36,10 +51,13 @@ def plot_learning_curve(x: Sequence[float], returns, *, label: str | None = None
     with warnings.catch_warnings():  # a point where every run is NaN (nothing measured yet) stays a gap
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(values, axis=0)
+    if band not in ("std", "minmax", "window", "none"):
+        raise ValueError(f"band must be 'std', 'minmax' (over runs), 'window' (one run) or 'none', got {band!r}")
     (line,) = ax.plot(x, mean, label=label, color=color)
-    if values.shape[0] > 1 and band != "none":
-        if band not in ("std", "minmax"):
-            raise ValueError(f"band must be 'std', 'minmax' or 'none', got {band!r}")
+    if band == "window" and values.shape[0] == 1:
+        spread = _rolling_std(values[0], WINDOW_POINTS)
+        ax.fill_between(x, mean - spread, mean + spread, color=line.get_color(), alpha=0.25, linewidth=0)
+    elif values.shape[0] > 1 and band in ("std", "minmax"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             if band == "std":

@@ -65,3 +65,18 @@ def test_training_signals_say_what_is_missing():
         plot_training_signals({"run": {"env_steps": [1]}}, [Signal("approx_kl", "KL")])
     with pytest.raises(ValueError, match="has 1 entries but 'env_steps' has 2"):
         plot_training_signals({"run": {"env_steps": [1, 2], "x": [1]}}, [Signal("x", "x")])
+
+
+def test_window_band_of_one_run_shows_where_it_is_noisy():
+    y = np.r_[np.zeros(20), np.tile([0.0, 2.0], 10)]  # flat, then alternating 0 / 2
+    ax = plot_learning_curve(np.arange(40), y, band="window")
+    band = ax.collections[0].get_paths()[0].vertices
+    assert band[:, 1].max() == pytest.approx(3.0) and band[:, 1].min() == pytest.approx(-1.0)  # 2 + 1 and 0 - 1
+    half_width = np.abs(band[:, 1] - np.interp(band[:, 0], np.arange(40), y))
+    assert np.min(half_width[(band[:, 0] >= 0) & (band[:, 0] < 10)]) == pytest.approx(0.0)  # no spread where flat
+
+
+@pytest.mark.parametrize("band", ["windows", "Std", "", None])
+def test_an_unknown_band_is_an_error_for_one_run_too(band):
+    with pytest.raises(ValueError, match="band must be"):
+        plot_learning_curve([0, 1], [5, 6], band=band)
