@@ -41,3 +41,24 @@ def test_num_envs_takes_python_and_numpy_ints(vector_class):
         envs.close()
     with pytest.raises(ValueError, match="nthread must be a whole number of at least 0"):
         vector_class(num_envs=2, nthread=1.5)
+
+
+@pytest.mark.parametrize("env_class", SINGLE_ENVS + [DiffDriveNavVectorEnv, ArmReachVectorEnv], ids=lambda c: c.__name__)
+def test_an_unknown_reset_option_is_an_error_in_every_env(env_class):
+    env = env_class(num_envs=2, nthread=1) if env_class in (DiffDriveNavVectorEnv, ArmReachVectorEnv) else env_class()
+    with pytest.raises(ValueError, match=rf"{env_class.__name__}.reset: unknown option\(s\) 'layuot'"):
+        env.reset(seed=0, options={"layuot": None})  # a typo is not silently ignored
+    with pytest.raises(TypeError, match="options must be a dict"):
+        env.reset(seed=0, options=["layout"])
+    env.reset(seed=0, options={})  # no options, as Gymnasium's env checker passes them
+    env.reset(seed=0, options=None)
+    env.close()
+
+
+@pytest.mark.parametrize("layout", ["bogus", {"obstacles": {}}, 3])
+def test_diff_drive_nav_says_what_a_layout_option_must_be(layout):
+    env = DiffDriveNavEnv()
+    with pytest.raises(TypeError, match=r"option 'layout' must be a Layout, got"):
+        env.reset(seed=0, options={"layout": layout})
+    obs, _ = env.reset(seed=0, options={"layout": None})  # None: draw one, as without the option
+    assert obs.shape == env.observation_space.shape

@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from rlcourse.envs.batched import BatchedVectorEnv
 from rlcourse.envs.rendering import MujocoFrameRendering
-from rlcourse.envs.validation import checked_action
+from rlcourse.envs.validation import checked_action, checked_reset_options
 
 MODEL_PATH = Path(__file__).parent / "assets" / "arm_reach.xml"
 
@@ -390,8 +390,7 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if options:
-            raise ValueError(f"ArmReachEnv.reset takes no options, got {sorted(options)}")
+        checked_reset_options(options, type(self).__name__)
         mujoco.mj_resetData(self.model, self.data)
         qpos, self._target_pos, self._target_xmat = self._initial_state(self.np_random)
         self.data.qpos[:] = qpos

@@ -15,6 +15,8 @@ import mujoco.batch
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
+from rlcourse.envs.validation import checked_reset_options
+
 
 class BatchedVectorEnv(gym.vector.VectorEnv):
     """The common part of a vector env whose sub-envs are copies of ``env_class(**env_kwargs)``.
@@ -64,8 +66,7 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
         self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
 
     def _check_reset_options(self, options: dict[str, Any] | None) -> None:
-        if options:
-            raise ValueError(f"{type(self).__name__}.reset takes no options, got {sorted(options)}")
+        checked_reset_options(options, type(self).__name__)
 
     def _add_final(self, obs: np.ndarray, info: dict[str, np.ndarray], ended: np.ndarray) -> None:
         """Put the ended episodes' last observations and infos into ``info`` (Gymnasium's same-step keys).

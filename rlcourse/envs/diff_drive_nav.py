@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse.envs.batched import BatchedVectorEnv
-from rlcourse.envs.validation import checked_action
+from rlcourse.envs.validation import checked_action, checked_reset_options
 
 MODEL_PATH = Path(__file__).parent / "assets" / "diff_drive_nav.xml"
 
@@ -698,7 +698,7 @@ class DiffDriveNavEnv(gym.Env):
     # -- Gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        layout = (options or {}).get("layout")
+        layout = checked_reset_options(options, type(self).__name__, {"layout": Layout}).get("layout")
         self.layout = layout if layout is not None else sample_layout(self._capsules, self.level, self.np_random)
         self._apply_layout(self.layout)
         self._steps = 0

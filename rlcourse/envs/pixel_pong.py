@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse.envs.validation import checked_reset_options
+
 # Atari Pong's screen: 210 rows x 160 columns, RGB, and its colours.
 SCREEN_HEIGHT = 210
 SCREEN_WIDTH = 160
@@ -215,6 +217,7 @@ class PixelPongEnv(gym.Env):
 
     # ---- game state ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        checked_reset_options(options, type(self).__name__)
         super().reset(seed=seed)
         self.agent_score = 0
         self.opponent_score = 0

@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse.envs.rendering import MujocoFrameRendering
-from rlcourse.envs.validation import checked_action
+from rlcourse.envs.validation import checked_action, checked_reset_options
 from rlcourse.evaluation import EvaluationResult, evaluate
 
 MODEL_PATH = Path(__file__).parent / "assets" / "quadrotor_hover.xml"
@@ -289,6 +289,7 @@ class QuadrotorHoverEnv(MujocoFrameRendering, gym.Env):
 
     # -- Gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        checked_reset_options(options, type(self).__name__)
         super().reset(seed=seed)
         rng, model, data = self.np_random, self.model, self.data
         mujoco.mj_resetData(model, data)
