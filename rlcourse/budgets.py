@@ -1,4 +1,4 @@
-"""Quick mode, training seeds and seeding.
+"""Quick mode, training seeds and seeding, and a trainer's budget of env steps and seconds.
 
 The tests run every notebook in *quick mode*: budgets shrink so a lesson runs in a couple of
 minutes, but every cell still runs (videos, recordings and checks included). Quick mode is
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import random
+import time
 from typing import TypeVar
 
 import numpy as np
@@ -94,3 +95,49 @@ def seed_everything(seed: int) -> np.random.Generator:
     else:
         torch.manual_seed(seed)
     return np.random.default_rng(seed)
+
+
+class TrainingBudget:
+    """A trainer's budget: ``max_env_steps``, ``max_seconds``, or both (whichever binds first).
+
+    Every trainer takes these two arguments and keeps one of these::
+
+        budget = TrainingBudget(max_env_steps, max_seconds)   # the clock starts here
+        while not budget.exhausted(env_steps):
+            ...
+            learning_rate = base_rate * (1 - budget.spent(env_steps))
+
+    Raises:
+        ValueError: neither budget is given, or one is not a positive number.
+    """
+
+    def __init__(self, max_env_steps: int | None = None, max_seconds: float | None = None):
+        if max_env_steps is None and max_seconds is None:
+            raise ValueError("give a budget: max_env_steps, max_seconds, or both (training stops at whichever binds first)")
+        for name, value in (("max_env_steps", max_env_steps), ("max_seconds", max_seconds)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+                                      or not value > 0 or not np.isfinite(value)):
+                raise ValueError(f"{name} must be a positive number (or None for no limit), got {value!r}")
+        self.max_env_steps = None if max_env_steps is None else int(max_env_steps)
+        self.max_seconds = None if max_seconds is None else float(max_seconds)
+        self._clock = time.perf_counter
+        self.start = self._clock()
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since the budget was made."""
+        return self._clock() - self.start
+
+    def fractions(self, env_steps: int) -> tuple[float, float]:
+        """(fraction of the env steps spent, fraction of the seconds spent); 0 for a budget not given."""
+        steps = env_steps / self.max_env_steps if self.max_env_steps else 0.0
+        seconds = self.elapsed / self.max_seconds if self.max_seconds else 0.0
+        return steps, seconds
+
+    def spent(self, env_steps: int) -> float:
+        """The fraction of the budget spent, of whichever budget is nearer its end (for schedules)."""
+        return max(self.fractions(env_steps))
+
+    def exhausted(self, env_steps: int) -> bool:
+        """True once either budget is used up."""
+        return self.spent(env_steps) >= 1.0

@@ -1,8 +1,10 @@
-"""The progress bar every training loop in the course shows."""
+"""The progress bars every training loop in the course shows."""
 
 from __future__ import annotations
 
 from tqdm.auto import tqdm
+
+from rlcourse.budgets import TrainingBudget
 
 
 def progress_bar(total: int, description: str, unit: str = "step"):
@@ -13,3 +15,72 @@ def progress_bar(total: int, description: str, unit: str = "step"):
     """
     return tqdm(total=total, desc=description, unit=unit, unit_scale=True, dynamic_ncols=True,
                 mininterval=0.5)
+
+
+class BudgetBar:
+    """A trainer's progress bar over its :class:`TrainingBudget`: it fills as the budget that binds is spent.
+
+    With only ``max_env_steps`` it counts env steps; with only ``max_seconds`` it counts seconds (and
+    shows the env steps beside them); with both, it counts whichever is nearer its end, so the bar
+    and its ETA are always those of the limit that will stop training. ``enabled=False`` shows nothing.
+
+    Example::
+
+        with BudgetBar(budget, "PPO, default level") as bar:
+            while not budget.exhausted(env_steps):
+                ...
+                bar.update(env_steps, ret=f"{recent_return:.1f}")
+    """
+
+    def __init__(self, budget: TrainingBudget, description: str, *, enabled: bool = True):
+        self.budget = budget
+        self.bar = None
+        if enabled:
+            steps_first = budget.max_seconds is None
+            self.bar = tqdm(desc=description, dynamic_ncols=True, mininterval=0.5, unit_scale=True,
+                            total=budget.max_env_steps if steps_first else budget.max_seconds)
+            self._count("steps" if steps_first else "seconds")
+
+    def _count(self, what: str) -> None:
+        self._counting = what
+        bar = self.bar
+        if what == "steps":
+            bar.total, bar.unit, bar.unit_scale = self.budget.max_env_steps, "step", True
+        else:
+            bar.total, bar.unit, bar.unit_scale = self.budget.max_seconds, "s", False
+            bar.bar_format = "{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]"
+
+    def update(self, env_steps: int, **postfix: str) -> None:
+        """Move the bar to ``env_steps`` (and the time now); ``postfix`` is shown beside it (e.g. ``ret="1.5"``)."""
+        if self.bar is None:
+            return
+        steps_fraction, seconds_fraction = self.budget.fractions(env_steps)
+        if self.budget.max_env_steps is not None and self.budget.max_seconds is not None:
+            wanted = "steps" if steps_fraction >= seconds_fraction else "seconds"
+            if wanted != self._counting:
+                self.bar.bar_format = None
+                self._count(wanted)
+        if self._counting == "steps":
+            self.bar.n = min(env_steps, self.budget.max_env_steps)
+        else:
+            self.bar.n = min(self.budget.elapsed, self.budget.max_seconds)
+            postfix = {"env steps": _short_count(env_steps), **postfix}
+        self.bar.set_postfix(postfix, refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def __enter__(self) -> BudgetBar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _short_count(n: int) -> str:
+    for size, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if n >= size:
+            return f"{n / size:.1f}{suffix}"
+    return str(int(n))

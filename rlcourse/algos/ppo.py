@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 import re
-import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -31,8 +31,11 @@ import torch
 from torch import nn
 from torch.distributions import Normal
 
+from rlcourse.budgets import TrainingBudget
 from rlcourse.checkpoints import load_checkpoint, save_checkpoint
-from rlcourse.progress import progress_bar
+from rlcourse.progress import BudgetBar
+
+RECENT_EPISODES = 100  # the progress bar's return and success: over the last this many finished episodes
 
 
 @dataclass
@@ -468,7 +471,8 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
         agent: continue training this agent (e.g. on a harder level) instead of a new one.
         callback: called as ``callback(history, agent)`` after every update (a live plot, an
             evaluation, a checkpoint of the best agent so far).
-        progress: show a progress bar with the latest return and success rate.
+        progress: show a progress bar of the budget that binds, with the mean return and success rate
+            of the last finished episodes.
         functions: the advantage estimator and the two losses (a learner's own, say).
 
     Returns:
@@ -515,15 +519,14 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
     resets_next = np.zeros(num_envs, dtype=bool)  # next-step mode: these envs' next step() is a reset
     episode_return = np.zeros(num_envs)
     episode_length = np.zeros(num_envs, dtype=int)
-    steps, start = 0, time.perf_counter()
-    bar = progress_bar(total_steps, description) if progress else None
+    # for the progress bar, the last finished episodes: a rollout is often shorter than an episode
+    recent_returns, recent_successes = deque(maxlen=RECENT_EPISODES), deque(maxlen=RECENT_EPISODES)
+    steps, budget = 0, TrainingBudget(total_steps, max_seconds)
+    bar = BudgetBar(budget, description, enabled=progress)
     try:
-        while steps < total_steps and (max_seconds is None or time.perf_counter() - start < max_seconds):
+        while not budget.exhausted(steps):
             if config.anneal_lr:  # linear decay over whichever budget runs out first
-                used = steps / total_steps
-                if max_seconds is not None:
-                    used = max(used, (time.perf_counter() - start) / max_seconds)
-                optimizer.param_groups[0]["lr"] = config.learning_rate * max(1.0 - used, 0.0)
+                optimizer.param_groups[0]["lr"] = config.learning_rate * max(1.0 - budget.spent(steps), 0.0)
             ended_returns, ended_lengths, successes, collisions = [], [], [], []
 
             # -- collect a rollout: T steps of N envs --
@@ -585,24 +588,23 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
             target_var = batch.returns.var().item()
             explained = float("nan") if target_var == 0 else 1 - (batch.returns - batch.values).var().item() / target_var
 
-            history.add(env_steps=steps, wall_time_s=time.perf_counter() - start,
+            history.add(env_steps=steps, wall_time_s=budget.elapsed,
                         mean_return=float(np.mean(ended_returns)) if ended_returns else float("nan"),
                         success_rate=float(np.mean(successes)) if successes else float("nan"),
                         collision_rate=float(np.mean(collisions)) if collisions else float("nan"),
                         mean_length=float(np.mean(ended_lengths)) if ended_lengths else float("nan"),
                         episodes=len(ended_returns), learning_rate=optimizer.param_groups[0]["lr"],
                         explained_variance=explained, **stats)
-            if bar is not None:
-                bar.update(num_steps * num_envs)
-                postfix = {"ret": f"{history.mean_return[-1]:.2f}"}
-                if successes:
-                    postfix["success"] = f"{100 * history.success_rate[-1]:.0f}%"
-                bar.set_postfix(postfix)
+            recent_returns.extend(ended_returns)
+            recent_successes.extend(successes)
+            postfix = {"ret": f"{np.mean(recent_returns):.2f}" if recent_returns else "-"}
+            if recent_successes:
+                postfix["success"] = f"{100 * np.mean(recent_successes):.0f}%"
+            bar.update(steps, **postfix)
             if callback is not None:
                 callback(history, agent)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
         if owns_envs:
             envs.close()
     return agent, history
