@@ -18,6 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rlcourse.envs.batched import BatchedVectorEnv
+from rlcourse.envs.rendering import MujocoFrameRendering
 from rlcourse.envs.validation import checked_action, checked_reset_options
 
 MODEL_PATH = Path(__file__).parent / "assets" / "diff_drive_nav.xml"
@@ -381,7 +382,7 @@ def navigation_observations(root_qpos: np.ndarray, root_qvel: np.ndarray, ranges
                                                            yaw_rate, *extra], axis=1)], axis=1).astype(np.float32)
 
 
-class DiffDriveNavEnv(gym.Env):
+class DiffDriveNavEnv(MujocoFrameRendering, gym.Env):
     r"""
     ## Description
     A small differential-drive robot (about the size of a TurtleBot, 0.34 m wide) in a 6 m x
@@ -590,7 +591,7 @@ class DiffDriveNavEnv(gym.Env):
         self._steps = 0
         self._goal_distance = 0.0
         self._stall = StallCounter(1)
-        self._renderer = None
+        self._video = None  # the renderer (MujocoFrameRendering), made on the first render()
 
     # -- state ------------------------------------------------------------------------------
     def robot_pose(self) -> np.ndarray:
@@ -732,28 +733,9 @@ class DiffDriveNavEnv(gym.Env):
         info = {name: value[0].item() for name, value in info.items()}
         return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode: make the env with render_mode='rgb_array'.")
-            return None
-        if self.layout is None:
-            raise RuntimeError("call reset() before render()")
-        if self._renderer is None:
-            from rlcourse.gl_backend import rendering_help
-
-            self.model.light_castshadow[:] = 0  # software GL: shadows cost 10x
-            self.model.vis.quality.offsamples = 0
-            try:
-                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-            except (mujoco.FatalError, RuntimeError, ImportError, OSError, AttributeError) as error:
-                raise rendering_help(error) from error
-        self._renderer.update_scene(self.data, camera=self.camera, scene_option=self._scene_option)
-        return self._renderer.render().copy()
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+    @property
+    def _started(self) -> bool:
+        return self.layout is not None
 
 
 class DiffDriveNavVectorEnv(BatchedVectorEnv):
