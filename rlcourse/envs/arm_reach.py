@@ -317,10 +317,26 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
     the episode's outcome.
 
     ## Arguments
-    `gymnasium.make("rlcourse/ArmReach-v0", task="position", initial_noise=0.1,
-    reward_weights=RewardWeights(), render_mode=None, width=320, height=320, camera="front",
-    functions=ReachFunctions())`; `functions` swaps in other observation, reward and success
-    functions (lesson 04's exercises).
+    Pass them to `gymnasium.make("rlcourse/ArmReach-v0", ...)` or to the class.
+
+    | Parameter        | Type                | Default            | Description                                                   |
+    |------------------|---------------------|--------------------|---------------------------------------------------------------|
+    | `task`           | **str**             | `"position"`       | `"position"` or `"pose"` (see above)                          |
+    | `initial_noise`  | **float**           | `0.1`              | rad; the largest perturbation of each joint from home at reset |
+    | `reward_weights` | **RewardWeights**   | `RewardWeights()`  | the weights of the reward's terms                             |
+    | `render_mode`    | **str\|None**       | `None`             | `"rgb_array"` renders `camera` (shadows off, for CPU speed)   |
+    | `width`, `height`| **int**             | `320`              | frame size in pixels                                          |
+    | `camera`         | **str**             | `"front"`          | the model's camera to render                                  |
+    | `functions`      | **ReachFunctions**  | `ReachFunctions()` | other observation, reward and success functions (lesson 04's exercises) |
+
+    `ArmReachVectorEnv(num_envs=256, nthread=0, output="numpy", **the arguments above except rendering)` steps many
+    copies at once in one `mujoco.batch.Batch`, with same-step autoreset.
+
+    ## Reset options
+    None: any option is an error.
+
+    ## Version History
+    * v0: initial version.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}

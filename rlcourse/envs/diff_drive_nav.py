@@ -519,6 +519,15 @@ class DiffDriveNavEnv(MujocoFrameRendering, gym.Env):
     | `camera`                 | **str**       | `"top"`     | `"top"` (the whole arena from above) or `"chase"` (behind the robot) |
     | `width`, `height`        | **int**       | `480`       | frame size in pixels (at most 640)                              |
     | `show_lidar`             | **bool**      | `True`      | draw the rangefinders' rays in rendered frames                  |
+
+    ## Reset options
+    `reset(options={"layout": Layout(...)})` starts the episode on that layout instead of a drawn
+    one; any other option is an error.
+
+    ## Version History
+    * v0: initial version, 41 observations.
+    * v0, `stall_input=True` (added with lesson 03's hard level): observation 41, the steps since the
+      robot last moved 0.1 m; without the argument the observation is as before.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_DT))}
