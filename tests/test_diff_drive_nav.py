@@ -24,6 +24,18 @@ RAYS = 36
 DISTANCE, COS_BEARING, SIN_BEARING, SPEED, YAW_RATE, STALLED = 36, 37, 38, 39, 40, 41
 
 
+def test_the_named_observation_entries_are_the_documented_ones():
+    from rlcourse.envs import diff_drive_nav as nav
+
+    assert nav.LIDAR == slice(0, RAYS) and nav.GOAL_DISTANCE == DISTANCE
+    assert nav.GOAL_BEARING == slice(COS_BEARING, SIN_BEARING + 1)
+    assert (nav.FORWARD_SPEED, nav.YAW_RATE, nav.STALLED) == (SPEED, YAW_RATE, STALLED)
+    env = nav.DiffDriveNavEnv(stall_input=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (nav.STALLED + 1,) and obs[nav.GOAL_DISTANCE] == pytest.approx(info["goal_distance"])
+    assert np.hypot(*obs[nav.GOAL_BEARING]) == pytest.approx(1.0, abs=1e-5)
+
+
 def empty_arena(robot_pose=(0.0, 0.0, 0.0), goal=(2.5, 2.5), obstacles=None) -> Layout:
     return Layout(robot_pose=robot_pose, goal=goal, obstacles=obstacles or {})
 

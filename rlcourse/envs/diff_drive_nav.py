@@ -35,6 +35,15 @@ MAX_YAW_RATE_OBS = 10.0  # rad/s, the observed yaw rate is clipped to +- this (t
 STALL_DISTANCE = 0.1  # m: the robot has "moved" once it is this far from where it last moved
 STALL_STEPS = 30  # steps (3 s) without moving after which the stalled input reads 1
 
+# The observation's entries by name (see the env's docstring), as the arm and the quadrotor have them.
+NUM_RAYS = 36  # the model's rangefinders, one every 10 degrees
+LIDAR = slice(0, NUM_RAYS)  # ranges / lidar_range, ray k at 10 k degrees counter-clockwise from ahead
+GOAL_DISTANCE = 36  # m, from the robot's centre to the goal
+GOAL_BEARING = slice(37, 39)  # cos and sin of the goal's bearing in the robot's frame
+FORWARD_SPEED = 39  # m/s
+YAW_RATE = 40  # rad/s
+STALLED = 41  # only with stall_input=True: steps since the robot last moved, / STALL_STEPS, capped at 1
+
 
 # ---- levels and layouts -------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -572,6 +581,8 @@ class DiffDriveNavEnv(MujocoFrameRendering, gym.Env):
         self.dt = model.opt.timestep * self.frame_skip
         rangefinders = np.flatnonzero(model.sensor_type == mujoco.mjtSensor.mjSENS_RANGEFINDER)
         self.num_rays = len(rangefinders)
+        if self.num_rays != NUM_RAYS:
+            raise RuntimeError(f"{MODEL_PATH.name} has {self.num_rays} rangefinders; the observation layout expects {NUM_RAYS}")
         self._lidar_adr = model.sensor_adr[rangefinders]
         self._contact_adr = int(model.sensor_adr[model.sensor("bumper_contacts").id])
         self._lidar_sites = model.sensor_objid[rangefinders]
@@ -648,10 +659,10 @@ class DiffDriveNavEnv(MujocoFrameRendering, gym.Env):
     def _outcomes(self, obs: np.ndarray, previous_goal_distance: np.ndarray, sensordata: np.ndarray,
                   steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Reward, terminated, truncated and info of N envs after a step, each (N,), from their new observations (N, D)."""
-        distance = obs[:, self.num_rays].astype(np.float64)
+        distance = obs[:, GOAL_DISTANCE].astype(np.float64)
         collision = self._collided(sensordata)
         success = (distance <= self.goal_radius) & ~collision
-        clearance = obs[:, :self.num_rays].min(axis=1).astype(np.float64) * self.lidar_range - ROBOT_RADIUS
+        clearance = obs[:, LIDAR].min(axis=1).astype(np.float64) * self.lidar_range - ROBOT_RADIUS
         terms = navigation_reward(previous_goal_distance, distance, collision, success, clearance,
                                   **self.reward_weights)
         terminated = collision | success
@@ -714,7 +725,7 @@ class DiffDriveNavEnv(MujocoFrameRendering, gym.Env):
         self._steps = 0
         self._stall.reset(self._xy(self.data.qpos[None]))
         obs = self._observation()
-        self._goal_distance = float(obs[self.num_rays])
+        self._goal_distance = float(obs[GOAL_DISTANCE])
         return obs, {"goal_distance": self._goal_distance}
 
     def step(self, action):
@@ -801,7 +812,7 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self.layouts = [None] * self.num_envs
         self._reset_envs(np.arange(self.num_envs))
         obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals, self._stall.fraction())
-        self._goal_distance = obs[:, self.env.num_rays].astype(np.float64)
+        self._goal_distance = obs[:, GOAL_DISTANCE].astype(np.float64)
         return obs, {"goal_distance": self._goal_distance.copy()}
 
     def step(self, actions):
@@ -832,5 +843,5 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
             fresh = self.env._observations(self._qpos[ended], self._qvel[ended], self._sensordata[ended],
                                            self._goals[ended], self._stall.fraction()[ended])
             obs[ended] = fresh
-            self._goal_distance[ended] = fresh[:, self.env.num_rays]
+            self._goal_distance[ended] = fresh[:, GOAL_DISTANCE]
         return obs, reward, terminated, truncated, info
