@@ -239,6 +239,65 @@ def test_two_processes_play_the_same_games_as_one():
         torch.testing.assert_close(a, b)
 
 
+def test_history_diagnostics_are_read_off_the_run():
+    config = pg.TrainConfig(num_envs=4, batch_steps=150, hidden_size=16)
+    _, history = pg.train(config, seed=2, max_env_steps=1_500, progress=False)
+    # The logits layer starts at zero: the first update's batch sees the uniform policy.
+    assert history.entropy[0] == pytest.approx(np.log(2), abs=1e-6)
+    assert all(0 <= e <= np.log(2) + 1e-6 for e in history.entropy)
+    assert all(s > 0 for s in history.advantage_std)
+    for games, spread in zip(history.games, history.return_std):
+        assert np.isnan(spread) if games < 2 else spread >= 0
+
+
+def _calls_recorded(calls: list):
+    def normalize(values):
+        calls.append(("normalize", len(values)))
+        return pg.normalize(values)
+
+    def loss(logits, actions, advantages):
+        calls.append(("loss", tuple(logits.shape)))
+        return pg.policy_gradient_loss(logits, actions, advantages)
+
+    def reward_to_go(rewards, gamma):
+        calls.append(("reward_to_go", rewards.ndim))
+        return pg.discounted_reward_to_go(rewards, gamma)
+
+    return pg.PGFunctions(discounted_reward_to_go=reward_to_go, normalize=normalize, policy_gradient_loss=loss)
+
+
+@pytest.mark.parametrize("num_workers", [1, 2])
+def test_train_uses_the_functions_it_is_given_and_they_train_as_the_reference(num_workers):
+    config = pg.TrainConfig(num_envs=4, batch_steps=150, hidden_size=16, num_workers=num_workers)
+    reference, reference_history = pg.train(config, seed=4, max_env_steps=800, progress=False)
+    calls = []
+    own, own_history = pg.train(config, seed=4, max_env_steps=800, progress=False, functions=_calls_recorded(calls))
+    updates = len(own_history.env_steps)
+    assert [name for name, _ in calls] == ["reward_to_go", "normalize", "loss"] * updates
+    assert all(ndim == 2 for name, ndim in calls if name == "reward_to_go")  # (T, N): games side by side
+    assert own_history.loss == reference_history.loss and own_history.entropy == reference_history.entropy
+    for a, b in zip(reference.parameters(), own.parameters()):
+        assert torch.equal(a, b)
+
+
+def test_a_flipped_loss_given_as_functions_changes_the_training():
+    config = pg.TrainConfig.plain(num_envs=4, batch_steps=150, hidden_size=16)
+    flipped = pg.PGFunctions(policy_gradient_loss=lambda *args: -pg.policy_gradient_loss(*args))
+    reference, history = pg.train(config, seed=4, max_env_steps=600, progress=False)
+    changed, changed_history = pg.train(config, seed=4, max_env_steps=600, progress=False, functions=flipped)
+    assert changed_history.loss[0] == pytest.approx(-history.loss[0])
+    assert not torch.equal(reference.logits_layer.weight, changed.logits_layer.weight)
+
+
+def test_pg_functions_default_to_the_references_and_are_frozen():
+    functions = pg.PGFunctions()
+    assert functions.policy_gradient_loss is pg.policy_gradient_loss
+    assert functions.normalize is pg.normalize
+    assert functions.discounted_reward_to_go is pg.discounted_reward_to_go
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        functions.normalize = None
+
+
 def test_train_needs_a_budget():
     with pytest.raises(ValueError, match="budget"):
         pg.train(pg.TrainConfig(), seed=0)

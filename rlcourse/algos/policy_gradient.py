@@ -2,7 +2,8 @@
 
 Read top to bottom: the preprocessing, the discounted reward-to-go, the policy network,
 sampling versus predicting, the policy-gradient loss, a scripted baseline, evaluation,
-then the training loop that plays many games at once and the checkpoint helpers.
+then the training loop that plays many games at once and the checkpoint helpers. The
+pieces a lesson's learner writes reach the training through :class:`PGFunctions`.
 
 Two configurations of the same loop (see :class:`TrainConfig`):
 
@@ -374,6 +375,23 @@ def evaluate(
     return returns
 
 
+# ---- the pieces a learner writes ------------------------------------------------------------
+@dataclass(frozen=True)
+class PGFunctions:
+    """The pieces of REINFORCE a lesson's learner writes; :func:`train` uses these.
+
+    Each defaults to this module's reference, so ``PGFunctions()`` is the reference
+    REINFORCE, and ``PGFunctions(policy_gradient_loss=my_loss)`` swaps in one piece.
+    """
+
+    discounted_reward_to_go: Callable = discounted_reward_to_go
+    """(rewards (T, N), gamma) -> reward-to-go (T, N), restarting at every point"""
+    normalize: Callable = normalize
+    """(values (B,) numpy) -> (B,) float32, zero mean and unit spread"""
+    policy_gradient_loss: Callable = policy_gradient_loss
+    """(logits (B, A), actions (B,), advantages (B,)) -> scalar tensor"""
+
+
 # ---- training -------------------------------------------------------------------------------
 @dataclass
 class TrainConfig:
@@ -426,17 +444,33 @@ class TrainConfig:
 
 @dataclass
 class History:
-    """What :func:`train` measured, one entry per update (lists of equal length)."""
+    """What :func:`train` measured, one entry per update (lists of equal length).
+
+    The diagnostics (``entropy``, ``return_std``, ``advantage_std``) are read off the same
+    tensors and returns the update uses; computing them changes nothing in the training.
+    """
 
     env_steps: list[int] = field(default_factory=list)
+    """env steps played so far, all games together."""
     wall_seconds: list[float] = field(default_factory=list)
+    """seconds since the training started."""
     point_win_rate: list[float] = field(default_factory=list)
-    """fraction of the points finished in this update's batch that the agent won."""
+    """fraction of the points finished since the previous update that the agent won."""
     mean_return: list[float] = field(default_factory=list)
     """mean return of the last 20 finished games (nan until one finishes)."""
+    return_std: list[float] = field(default_factory=list)
+    """spread of the returns: standard deviation (ddof=1) of the last 20 finished games'
+    returns (nan until two have finished)."""
     games: list[int] = field(default_factory=list)
     """finished games so far."""
     loss: list[float] = field(default_factory=list)
+    """the update's total loss (policy term, plus the value and entropy terms where used)."""
+    entropy: list[float] = field(default_factory=list)
+    """mean entropy (nats) of the policy over the update's batch, before the step:
+    ``ln 2 = 0.693`` for a uniform choice of two actions, 0 for a certain one."""
+    advantage_std: list[float] = field(default_factory=list)
+    """standard deviation of the advantages before they are normalised: of
+    ``reward_to_go - V(s)`` with the value baseline, of the reward-to-go without."""
 
     def as_dict(self) -> dict[str, list]:
         return dataclasses.asdict(self)
@@ -488,13 +522,14 @@ class _StepBuffer:
     def finished_steps(self) -> int:
         return int(np.maximum(self.point_end + 1 - self.first_unused, 0).sum())
 
-    def take(self, gamma: float):
+    def take(self, gamma: float, reward_to_go_function: Callable = discounted_reward_to_go):
         """Returns the finished steps as (indices, offsets, signs, actions, reward_to_go)
-        and drops what is no longer needed."""
+        and drops what is no longer needed; ``reward_to_go_function(rewards (T, N), gamma)``
+        computes the reward-to-go."""
         steps = len(self.actions)
         time_index = np.arange(steps)[:, None]
         usable = (time_index >= self.first_unused) & (time_index <= self.point_end)  # (T, N)
-        reward_to_go = discounted_reward_to_go(np.stack(self.rewards), gamma)[usable]
+        reward_to_go = np.asarray(reward_to_go_function(np.stack(self.rewards), gamma), dtype=np.float32)[usable]
         actions = np.stack(self.actions)[usable]
         lengths = np.array([len(r) for r in self.rows])
         global_rows = np.concatenate(self.rows) + np.repeat(np.arange(steps) * self.num_games, lengths)
@@ -573,6 +608,7 @@ def train(
     policy: PolicyNetwork | None = None,
     progress: bool = True,
     log_every_seconds: float | None = None,
+    functions: PGFunctions = PGFunctions(),
 ) -> tuple[PolicyNetwork, History]:
     """Trains a policy on PixelPong with REINFORCE, ``config.num_envs`` games at once.
 
@@ -580,9 +616,10 @@ def train(
     resume training a network (e.g. one loaded with :func:`load_policy`).
 
     Each env step, one network call picks the actions of all N games. Once the finished
-    points hold ``batch_steps`` steps, one gradient step on them. With
+    points hold ``batch_steps`` steps, one gradient step on them, with ``functions``'
+    reward-to-go, normalisation and loss (the references by default). With
     ``config.num_workers=2`` a worker process steps half of the games (the same games and
-    the same result as with one process, on two cores).
+    the same result as with one process, on two cores; the update stays in this process).
 
     Returns:
         (the trained policy, the :class:`History`).
@@ -665,14 +702,18 @@ def train(
                     )
                     for group in optimizer.param_groups:
                         group["lr"] = config.learning_rate * max(1.0 - spent, 0.0)
-                loss = _update(policy, optimizer, config, *buffer.take(config.gamma))
+                stats = _update(policy, optimizer, config, *buffer.take(config.gamma, functions.discounted_reward_to_go),
+                                functions=functions)
                 history.env_steps.append(env_steps)
                 history.wall_seconds.append(time.perf_counter() - start)
                 history.point_win_rate.append(points_won / max(points_won + points_lost, 1))
                 recent = finished_returns[-20:]
                 history.mean_return.append(float(np.mean(recent)) if recent else float("nan"))
+                history.return_std.append(float(np.std(recent, ddof=1)) if len(recent) >= 2 else float("nan"))
                 history.games.append(len(finished_returns))
-                history.loss.append(loss)
+                history.loss.append(stats["loss"])
+                history.entropy.append(stats["entropy"])
+                history.advantage_std.append(stats["advantage_std"])
                 points_won = points_lost = 0
                 if bar is not None:
                     shown = history.mean_return[-1]
@@ -704,23 +745,38 @@ def _update(
     signs: torch.Tensor,
     actions: torch.Tensor,
     reward_to_go: torch.Tensor,
-) -> float:
-    """One gradient step on a batch of B finished steps; returns the loss."""
+    functions: PGFunctions = PGFunctions(),
+) -> dict[str, float]:
+    """One gradient step on a batch of B finished steps, with ``functions``' normalisation
+    and loss.
+
+    Returns:
+        ``loss`` (the total), ``entropy`` (the policy's mean entropy over the batch, from
+        detached logits) and ``advantage_std`` (the advantages' spread before normalising).
+    """
     logits, values = policy.forward_sparse(indices, offsets, signs)
     if values is not None:
         # The learned baseline: credit an action with how much better the return was than
         # V(s) expected, normalised (so the step size does not depend on the reward scale).
-        advantages = torch.from_numpy(normalize((reward_to_go - values.detach()).numpy()))
-        loss = policy_gradient_loss(logits, actions, advantages) + config.value_coef * F.mse_loss(values, reward_to_go)
+        raw_advantages = (reward_to_go - values.detach()).numpy()
+        advantages = torch.from_numpy(np.asarray(functions.normalize(raw_advantages), dtype=np.float32))
+        loss = functions.policy_gradient_loss(logits, actions, advantages) + config.value_coef * F.mse_loss(
+            values, reward_to_go)
     else:
-        loss = policy_gradient_loss(logits, actions, torch.from_numpy(normalize(reward_to_go.numpy())))
+        raw_advantages = reward_to_go.numpy()
+        advantages = torch.from_numpy(np.asarray(functions.normalize(raw_advantages), dtype=np.float32))
+        loss = functions.policy_gradient_loss(logits, actions, advantages)
     if config.entropy_coef:
         entropy = -(torch.softmax(logits, -1) * torch.log_softmax(logits, -1)).sum(-1).mean()
         loss = loss - config.entropy_coef * entropy
+    with torch.no_grad():  # a diagnostic only: read off the logits, outside the graph
+        detached = logits.detach()
+        mean_entropy = -(torch.softmax(detached, -1) * torch.log_softmax(detached, -1)).sum(-1).mean()
     optimizer.zero_grad()
     loss.backward()
     optimizer.step()
-    return float(loss.detach())
+    return {"loss": float(loss.detach()), "entropy": float(mean_entropy),
+            "advantage_std": float(np.std(raw_advantages)) if len(raw_advantages) else float("nan")}
 
 
 # ---- checkpoints: weights only --------------------------------------------------------------
