@@ -421,6 +421,10 @@ def update(agent: Agent, actor_optimizer: torch.optim.Optimizer, critic_optimize
 
 
 # ---- training -----------------------------------------------------------------------------
+LOG_EVERY_UPDATES = 1_000
+"""the ``log_*`` lists of :class:`History` get one row per this many updates"""
+
+
 @dataclass
 class History:
     """What :func:`train` measured: one row per finished training episode, one per evaluation."""
@@ -430,6 +434,12 @@ class History:
     episode_returns: list[float] = field(default_factory=list)
     """return (unscaled, with exploration noise) of each training episode"""
     episode_lengths: list[int] = field(default_factory=list)
+    episode_start_q: list[float] = field(default_factory=list)
+    """the first critic's Q(s_0, a_0) of each training episode's first observation and action, when the episode
+    started (scaled rewards): what the critic expected the flight to earn"""
+    episode_discounted_returns: list[float] = field(default_factory=list)
+    """sum_t gamma^t r_t of each training episode, in scaled rewards (the critic's units): what it did earn, with
+    the exploration noise (a time-limit cut drops only a tail of gamma^1000 = 4e-5 of a value)"""
     eval_steps: list[int] = field(default_factory=list)
     """env steps done at each evaluation"""
     eval_seconds: list[float] = field(default_factory=list)
@@ -446,10 +456,30 @@ class History:
     """mean actor loss since the previous evaluation"""
     mean_q: list[float] = field(default_factory=list)
     """mean Q(s, a) of the sampled batches since the previous evaluation (scaled rewards)"""
+    log_steps: list[int] = field(default_factory=list)
+    """env steps done at each row of the ``log_*`` lists: one row per ``LOG_EVERY_UPDATES`` updates"""
+    log_critic_loss: list[float] = field(default_factory=list)
+    """mean critic loss over the row's updates"""
+    log_actor_loss: list[float] = field(default_factory=list)
+    """mean actor loss over the row's actor updates"""
+    log_mean_q: list[float] = field(default_factory=list)
+    """mean Q(s, a) of the row's sampled batches (scaled rewards)"""
     updates: int = 0
     """gradient steps of the critic(s) in all"""
     best_index: int | None = None
     """the evaluation whose checkpoint :func:`train` restored (highest mean return)"""
+
+    def add_log_row(self, steps: int, stats: dict[str, list[float]]) -> None:
+        """Append a row to the ``log_*`` lists at ``steps`` env steps: the means of ``stats``' lists, which it then empties.
+
+        ``stats`` holds the ``critic_loss``, ``actor_loss`` and ``q`` of each update since the last row
+        (an empty list gives NaN: no actor update, say).
+        """
+        self.log_steps.append(steps)
+        for name, out in (("critic_loss", self.log_critic_loss), ("actor_loss", self.log_actor_loss),
+                          ("q", self.log_mean_q)):
+            out.append(float(np.mean(stats[name])) if stats[name] else float("nan"))
+            stats[name].clear()
 
     @property
     def best_return(self) -> float:
@@ -536,10 +566,12 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
     memory = ReplayMemory(min(config.buffer_size, max_env_steps or config.buffer_size), observation_size, action_size)
     history = History()
     stats: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q": []}
+    log_stats: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q": []}  # since the last log row
 
     steps, start = 0, time.perf_counter()
     observation, _ = train_env.reset(seed=seed)
     episode_return, episode_length = 0.0, 0
+    episode_start_q, episode_discounted, discount = float("nan"), 0.0, 1.0
     bar = progress_bar(max_env_steps, description) if progress else None
 
     def used() -> float:
@@ -575,19 +607,28 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                     action = agent.actor(agent.normalize(observation[None]))[0].numpy()
                 action = np.clip(action + rng.normal(0.0, _exploration_std(config, used()), size=action_size),
                                  -1.0, 1.0).astype(np.float32)
+            if episode_length == 0:  # diagnostics only: what the critic expects this episode to earn
+                with torch.no_grad():
+                    episode_start_q = agent.critics[0](agent.normalize(observation[None]),
+                                                       torch.from_numpy(action[None])).item()
             next_observation, reward, terminated, truncated, _ = train_env.step(functions.map_action(action, space.low, space.high))
             # CRUCIAL: store `terminated`, not `terminated or truncated`: a time-limit cut must bootstrap.
             memory.add(observation, action, float(reward) * config.reward_scale, next_observation, terminated)
             observation = next_observation
             episode_return += float(reward)
+            episode_discounted += discount * float(reward) * config.reward_scale
+            discount *= config.gamma
             episode_length += 1
             steps += 1
             if terminated or truncated:
                 history.episode_end_steps.append(steps)
                 history.episode_returns.append(episode_return)
                 history.episode_lengths.append(episode_length)
+                history.episode_start_q.append(episode_start_q)
+                history.episode_discounted_returns.append(episode_discounted)
                 observation, _ = train_env.reset()
                 episode_return, episode_length = 0.0, 0
+                episode_discounted, discount = 0.0, 1.0
 
             # -- learn: one critic update per env step once the warm-up is over --
             if steps > config.learning_starts:
@@ -598,6 +639,9 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                                     functions=functions)
                 for name, value in step_stats.items():
                     stats[name].append(value)
+                    log_stats[name].append(value)
+                if history.updates % LOG_EVERY_UPDATES == 0:
+                    history.add_log_row(steps, log_stats)
 
             if bar is not None:
                 bar.update(1)
@@ -606,6 +650,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                 if eval_env is train_env:  # a fresh seed: after evaluate's seeded resets, the env's own stream would repeat
                     observation, _ = train_env.reset(seed=int(rng.integers(2**31)))
                     episode_return, episode_length = 0.0, 0
+                    episode_discounted, discount = 0.0, 1.0
         if not history.eval_steps or history.eval_steps[-1] != steps:
             run_evaluation()
     finally:
