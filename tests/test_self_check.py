@@ -28,7 +28,6 @@ def test_right_answers_are_right_and_say_why(capsys):
 
 @pytest.mark.parametrize("answers, statuses", [
     ({1: "a", 2: 0.3}, ["not yet", "not yet"]),           # the wrong choice, a number out of tolerance
-    ({1: "B", 2: 0.25}, ["right", "right"]),               # letters in any case
     ({1: "(b)"}, ["right", "not answered"]),
     ({1: "d", 2: "0.25"}, ["not yet", "not yet"]),         # not a choice; a string is not a number
     ({2: float("nan")}, ["not answered", "not yet"]),
@@ -39,6 +38,11 @@ def test_wrong_or_missing_answers_are_not_right(answers, statuses):
     result = QUIZ.grade(answers, show=False)
     assert list(result.statuses.values()) == statuses
     assert not result.all_right
+
+
+def test_letters_in_any_case_and_in_brackets_are_read():
+    assert QUIZ.grade({1: "B", 2: 0.25}, show=False).all_right
+    assert QUIZ.grade({1: " (b) ", 2: 0.25}, show=False).all_right
 
 
 def test_a_wrong_answer_gets_the_hint_not_the_explanation():
