@@ -5,9 +5,9 @@ For teachers: the find-the-bug run trains with :func:`planted_bug_functions`, wh
 keeps the learner's own actions as the labels of the states it visited instead of asking the
 expert (see :func:`relabel_and_aggregate_as_acted`). The buffer grows as it should, but every
 pair added after behaviour cloning says "do what you did": the learner is trained towards itself.
-Its loss on the buffer falls below the healthy run's (its own actions are easy to fit), while the
-expert's disagreement with it on the states it reaches stays at behaviour cloning's level and the
-return does not climb: DAgger trained on its own mistakes.
+Its loss on the buffer falls as far as the healthy run's or further (its own actions are easy to
+fit), while the expert's disagreement with it on the states it reaches stays around behaviour
+cloning's level and the return does not climb: DAgger trained on its own mistakes.
 """
 
 from __future__ import annotations
@@ -114,8 +114,8 @@ FIND_THE_BUG = Quiz("Find the bug: lesson 05", (
                     "iteration, so nothing is replaced: (a) would keep it flat at about `DAGGER_STEPS` pairs and "
                     "forget the expert data. What is left is the labels: the loss on the buffer falls as yours "
                     "does (or lower: the learner's own actions are the easiest targets there are), while the "
-                    "expert's disagreement on the learner's states stays at BC's level instead of falling many "
-                    "times over, and the return does not climb: it stays around BC's level or below. Every new "
+                    "expert's disagreement on the learner's states stays around BC's level, several times above "
+                    "yours at every iteration, and the return does not climb: it stays around BC's level or below. Every new "
                     "pair says \"do what you did\": DAgger trained on its own mistakes.",
         hint="Reread section 8: in a healthy run the loss and the expert's disagreement both end small and "
              "within a few times of each other. "
