@@ -147,8 +147,9 @@ FIND_THE_BUG = Quiz("Find the bug: lesson 02", (
                     "10-second limit, a handful in these steps (the table counts them), so its curves would be the "
                     "healthy run's; (b) still learns: its flights grow long and its evaluations rise, as fast as "
                     "the healthy run's or faster, with a Q that dips below 0 on the way; (d) sends Q far "
-                    "below anything the flights earn, since the actor hunts the critic's lowest values, while the "
-                    "critic loss grows and the evaluations fall below the untrained actor's.",
+                    "below anything the flights earn, since the actor hunts the critic's lowest values, with the "
+                    "actor loss falling with it instead of mirroring it (the loss is then $+Q$), the critic loss "
+                    "growing and the evaluations below the untrained actor's.",
         hint="Section 11: does the bug run's Q follow the flights, fall far below what they earn, or not move? And do "
              "its flights get longer at all?",
     ),
