@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import EngFormatter, MaxNLocator
 
 WINDOW_POINTS = 10  # the points band="window" takes the standard deviation over
 
@@ -195,6 +196,8 @@ def plot_training_signals(runs: Mapping[str, object], signals: Sequence[Signal],
             ax.set_yscale("log")
         ax.set_title(signal.title, fontsize=10)
         ax.set_xlabel(xlabel, fontsize=9)
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 200k, 1.5M: readable in a small plot
+        ax.xaxis.set_major_locator(MaxNLocator(4))
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(signals):]:
         ax.set_visible(False)

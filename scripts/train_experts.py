@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     make_env = lambda: gym.make(args.env_id, **env_kwargs)  # noqa: E731
     if args.algo == "ppo":
         config = PPO_CONFIG
-        ppo.train(make_env, config, seed=args.seed, total_steps=10**10, max_seconds=args.minutes * 60,
+        ppo.train(make_env, config, seed=args.seed, max_seconds=args.minutes * 60,
                   callback=evaluate_and_keep_best, description=args.env_id)
     else:
         config = dataclasses.replace(TD3_CONFIG, eval_episodes=args.eval_episodes, eval_seed=EVAL_SEED)

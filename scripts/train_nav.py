@@ -27,7 +27,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--level", default="default")
     parser.add_argument("--seconds", type=float, default=600.0)
-    parser.add_argument("--steps", type=int, default=100_000_000)
+    parser.add_argument("--steps", type=int, default=None, help="env steps (default: no limit; --seconds binds)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2, help="physics threads")
     parser.add_argument("--torch-threads", type=int, default=1,
@@ -52,7 +52,7 @@ def main() -> None:
     envs = DiffDriveNavVectorEnv(config.num_envs, nthread=args.threads, **env_kwargs)
     agent = ppo.load_agent(args.init_from) if args.init_from else None
     start = time.perf_counter()
-    agent, history = ppo.train(envs, config, seed=args.seed, total_steps=args.steps, max_seconds=args.seconds,
+    agent, history = ppo.train(envs, config, seed=args.seed, max_env_steps=args.steps, max_seconds=args.seconds,
                                agent=agent)
     train_seconds = time.perf_counter() - start
     ppo.save_agent(agent, out / "agent.pt")

@@ -34,7 +34,7 @@ config = ppo.PPOConfig(**{**defaults, **json.loads(args.config)})
 weights = RewardWeights(**json.loads(args.reward))
 envs = ArmReachVectorEnv(args.envs, nthread=args.nthread, task=args.task, reward_weights=weights)
 start = time.perf_counter()
-agent, history = ppo.train(envs, config, seed=args.seed, total_steps=10**9, max_seconds=args.seconds,
+agent, history = ppo.train(envs, config, seed=args.seed, max_seconds=args.seconds,
                            progress=False)
 train_s = time.perf_counter() - start
 ppo.save_agent(agent, out / f"{args.name}.pt")

@@ -144,7 +144,7 @@ def test_an_agent_widened_with_new_inputs_acts_and_values_the_same_until_trained
 def test_training_an_agent_on_envs_of_another_observation_size_is_a_clear_error():
     agent = Agent(3, np.array([-1.0]), np.array([1.0]), hidden_sizes=(8,))
     with pytest.raises(ValueError, match="takes 3 observation entries and the envs give 1"):
-        train(Bandit, SMALL, seed=0, total_steps=128, agent=agent, progress=False)
+        train(Bandit, SMALL, seed=0, max_env_steps=128, agent=agent, progress=False)
 
 
 # ---- training ----------------------------------------------------------------------------
@@ -189,7 +189,7 @@ SMALL = PPOConfig(num_envs=4, num_steps=32, update_epochs=4, num_minibatches=4, 
 
 def test_ppo_learns_a_one_step_bandit():
     config = dataclasses.replace(SMALL, init_log_std=-1.0)
-    agent, history = train(Bandit, config, seed=0, total_steps=4 * 32 * 15, progress=False)
+    agent, history = train(Bandit, config, seed=0, max_env_steps=4 * 32 * 15, progress=False)
     assert agent.policy(np.zeros(1, np.float32))[0] == pytest.approx(0.3, abs=0.1)
     assert len(history.env_steps) == 15 and history.env_steps[-1] == 4 * 32 * 15
     assert history.success_rate[-1] > history.success_rate[0]
@@ -200,7 +200,7 @@ def test_ppo_learns_a_one_step_bandit():
 def test_episode_bookkeeping_skips_autoreset_steps(mode, truncate):
     envs = gym.vector.SyncVectorEnv([lambda: Corridor(truncate) for _ in range(2)],
                                     autoreset_mode=gym.vector.AutoresetMode(mode))
-    _, history = train(envs, SMALL, seed=0, total_steps=2 * 32 * 2, progress=False)
+    _, history = train(envs, SMALL, seed=0, max_env_steps=2 * 32 * 2, progress=False)
     assert history.mean_return == [3.0, 3.0]  # the reward-0 reset steps of next-step mode are not counted
     assert history.mean_length == [3.0, 3.0]
     # 32 steps per env: 8 episodes in next-step mode (4 steps each with the reset), 10 in same-step mode
@@ -208,7 +208,7 @@ def test_episode_bookkeeping_skips_autoreset_steps(mode, truncate):
 
 
 def test_train_stops_at_max_seconds():
-    _, history = train(Bandit, SMALL, seed=0, total_steps=10**9, max_seconds=0.5, progress=False)
+    _, history = train(Bandit, SMALL, seed=0, max_seconds=0.5, progress=False)
     assert 1 <= len(history.env_steps) and history.wall_time_s[-1] < 5.0
 
 
@@ -224,14 +224,19 @@ def test_train_uses_the_functions_it_is_given():
     functions = PPOFunctions(advantages=counted("advantages", generalized_advantage_estimates),
                              policy_loss=counted("policy_loss", clipped_surrogate_loss),
                              value_loss=counted("value_loss", value_loss))
-    train(Bandit, SMALL, seed=0, total_steps=4 * 32 * 2, progress=False, functions=functions)
+    train(Bandit, SMALL, seed=0, max_env_steps=4 * 32 * 2, progress=False, functions=functions)
     assert calls["advantages"] == 2  # one per update
     assert calls["policy_loss"] == calls["value_loss"] == 2 * SMALL.update_epochs * SMALL.num_minibatches
 
 
 def test_callback_gets_the_history_and_the_agent_after_every_update():
     seen = []
-    agent, _ = train(Bandit, SMALL, seed=0, total_steps=4 * 32 * 3, progress=False,
+    agent, _ = train(Bandit, SMALL, seed=0, max_env_steps=4 * 32 * 3, progress=False,
                      callback=lambda history, current: seen.append((len(history.env_steps), current)))
     assert [n for n, _ in seen] == [1, 2, 3]
     assert all(current is agent for _, current in seen)
+
+
+def test_train_needs_a_budget():
+    with pytest.raises(ValueError, match="give a budget"):
+        train(Bandit, SMALL, seed=0, progress=False)

@@ -456,18 +456,18 @@ def _ended_info(info: dict, key: str, ended: np.ndarray) -> np.ndarray | None:
 
 
 def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig | None = None, seed: int = 0,
-          total_steps: int = 1_000_000, *, max_seconds: float | None = None, agent: Agent | None = None,
+          *, max_env_steps: int | None = None, max_seconds: float | None = None, agent: Agent | None = None,
           callback: Callable[[History, Agent], None] | None = None, progress: bool = True,
           description: str = "PPO", functions: PPOFunctions = PPOFunctions()) -> tuple[Agent, History]:
-    """Train a PPO agent for ``total_steps`` env steps (or ``max_seconds``, whichever comes first).
+    """Train a PPO agent until ``max_env_steps`` or ``max_seconds`` runs out (at least one; whichever binds first).
 
     Args:
         env: a function that makes one env (``num_envs`` copies run in a SyncVectorEnv) or a
             vector env (its ``num_envs`` wins over the config's; next-step or same-step autoreset).
         config: the hyperparameters (:class:`PPOConfig` defaults when None).
         seed: seeds torch, the minibatch order and the envs (env i gets ``seed + i``).
-        total_steps: env steps in all, counting every env (autoreset steps included).
-        max_seconds: stop after the update that passes this wall time (None: no limit).
+        max_env_steps: env steps in all, counting every env (autoreset steps included); None: no limit.
+        max_seconds: stop after the update that passes this wall time; None: no limit.
         agent: continue training this agent (e.g. on a harder level) instead of a new one.
         callback: called as ``callback(history, agent)`` after every update (a live plot, an
             evaluation, a checkpoint of the best agent so far).
@@ -521,7 +521,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
     episode_length = np.zeros(num_envs, dtype=int)
     # for the progress bar, the last finished episodes: a rollout is often shorter than an episode
     recent_returns, recent_successes = deque(maxlen=RECENT_EPISODES), deque(maxlen=RECENT_EPISODES)
-    steps, budget = 0, TrainingBudget(total_steps, max_seconds)
+    steps, budget = 0, TrainingBudget(max_env_steps, max_seconds)
     bar = BudgetBar(budget, description, enabled=progress)
     try:
         while not budget.exhausted(steps):
