@@ -123,6 +123,10 @@ class TrainingBudget:
         self._clock = time.perf_counter
         self.start = self._clock()
 
+    def start_clock(self) -> None:
+        """Start the clock again now: for a trainer whose set-up (a worker process) should not count."""
+        self.start = self._clock()
+
     @property
     def elapsed(self) -> float:
         """Seconds since the budget was made."""

@@ -5,13 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from classic_pong import classic_prepro as classic_prepro_80x80  # noqa: E402  (tests/ is on the path)
 
 from rlcourse.algos import policy_gradient as pg
 from rlcourse.checkpoints import CheckpointError
 from rlcourse.envs.pixel_pong import PixelPongEnv
-
-
-from classic_pong import classic_prepro as classic_prepro_80x80  # noqa: E402  (tests/ is on the path)
 
 
 def classic_prepro(frame: np.ndarray) -> np.ndarray:

@@ -90,3 +90,10 @@ def test_a_disabled_bar_shows_nothing(capsys):
     bar.update(5)
     bar.close()
     assert capsys.readouterr() == ("", "")
+
+
+def test_start_clock_restarts_the_budget():
+    budget, clock = budget_with_clock(max_seconds=10.0)
+    clock.now += 9.0
+    budget.start_clock()
+    assert budget.elapsed == 0.0 and not budget.exhausted(0)

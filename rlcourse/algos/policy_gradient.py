@@ -26,17 +26,19 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from rlcourse.budgets import TrainingBudget
 from rlcourse.checkpoints import load_checkpoint, save_checkpoint
 from rlcourse.envs.pixel_pong import PixelPongEnv
+from rlcourse.progress import BudgetBar
 
 FRAME_SIZE = 80 * 80  # pixels in one preprocessed frame
 UP, DOWN, NOOP = 2, 3, 0  # ALE Pong's action numbers (RIGHT moves the paddle up)
@@ -346,7 +348,7 @@ class PolicyPlayer:
         generator: torch generator for sampling.
     """
 
-    def __init__(self, policy: PolicyNetwork, config: "TrainConfig", greedy: bool = True, generator=None) -> None:
+    def __init__(self, policy: PolicyNetwork, config: TrainConfig, greedy: bool = True, generator=None) -> None:
         self.policy, self.greedy, self.generator = policy, greedy, generator
         self.inputs = PongInputs(config.input_kind, 1, config.block_sizes)
 
@@ -362,7 +364,7 @@ class PolicyPlayer:
 
 
 def evaluate(
-    policy: PolicyNetwork, config: "TrainConfig", games: int = 10, seed: int = 10_000, greedy: bool = True
+    policy: PolicyNetwork, config: TrainConfig, games: int = 10, seed: int = 10_000, greedy: bool = True
 ) -> list[float]:
     """Returns of ``games`` full games of PixelPong (``config.env_kwargs``; seeds ``seed``,
     ``seed + 1``, ...), taking the most likely action (``greedy``) or sampling."""
@@ -390,6 +392,8 @@ class PGFunctions:
     """(values (B,) numpy) -> (B,) float32, zero mean and unit spread"""
     policy_gradient_loss: Callable = policy_gradient_loss
     """(logits (B, A), actions (B,), advantages (B,)) -> scalar tensor"""
+    sample_actions: Callable = sample_actions
+    """(logits (N, A), torch.Generator) -> action indices (N,), one sample from each softmax"""
 
 
 # ---- training -------------------------------------------------------------------------------
@@ -432,7 +436,7 @@ class TrainConfig:
     """keyword arguments of :class:`PixelPongEnv` (default difficulty if empty)."""
 
     @classmethod
-    def plain(cls, **changes: Any) -> "TrainConfig":
+    def plain(cls, **changes: Any) -> TrainConfig:
         """Karpathy's pg-pong: difference frames, pixels only, no baseline, RMSProp, gamma 0.99."""
         settings = dict(
             input_kind="difference", block_sizes=(1,), value_baseline=False, optimizer="rmsprop",
@@ -452,7 +456,7 @@ class History:
 
     env_steps: list[int] = field(default_factory=list)
     """env steps played so far, all games together."""
-    wall_seconds: list[float] = field(default_factory=list)
+    wall_time_s: list[float] = field(default_factory=list)
     """seconds since the training started."""
     point_win_rate: list[float] = field(default_factory=list)
     """fraction of the points finished since the previous update that the agent won."""
@@ -471,6 +475,10 @@ class History:
     advantage_std: list[float] = field(default_factory=list)
     """standard deviation of the advantages before they are normalised: of
     ``reward_to_go - V(s)`` with the value baseline, of the reward-to-go without."""
+
+    def add(self, **row: float) -> None:
+        for name, value in row.items():
+            getattr(self, name).append(value)
 
     def as_dict(self) -> dict[str, list]:
         return dataclasses.asdict(self)
@@ -585,6 +593,12 @@ class _Games:
             self.frames[i] = frame
         return rewards, truncated, finished
 
+    def begin_step(self, choices: np.ndarray) -> None:
+        self._results = self.step(choices)
+
+    def end_step(self) -> tuple[np.ndarray, np.ndarray, list[float]]:
+        return self._results
+
 
 def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
     """Runs a :class:`_Games` in a worker process: receive choices, send back the step's
@@ -600,6 +614,70 @@ def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first
     connection.close()
 
 
+class _WorkerGames:
+    """A :class:`_Games` in a worker process, behind the same interface (the pipe hidden)."""
+
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
+        import multiprocessing
+
+        context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+        self.count = count
+        self._connection, worker_end = context.Pipe()
+        self._process = context.Process(target=_games_worker, args=(worker_end, config, actions, first_seed, count),
+                                        daemon=True)
+        self._process.start()
+        self._inputs = self._connection.recv()
+
+    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._inputs
+
+    def begin_step(self, choices: np.ndarray) -> None:
+        """Send the choices; the worker steps its games while this process steps its own."""
+        self._connection.send(choices)
+
+    def end_step(self) -> tuple[np.ndarray, np.ndarray, list[float]]:
+        results, self._inputs = self._connection.recv()
+        return results
+
+    def close(self) -> None:
+        self._connection.send(None)
+        self._process.join(timeout=10)
+        if self._process.is_alive():
+            self._process.terminate()
+
+
+class _GameGroups:
+    """All N games: one :class:`_Games` here and, with ``num_workers=2``, a :class:`_WorkerGames`."""
+
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int) -> None:
+        local_count = config.num_envs if config.num_workers == 1 else config.num_envs // 2
+        self.groups: list = [_Games(config, actions, first_seed, local_count)]
+        if config.num_workers == 2:
+            self.groups.append(_WorkerGames(config, actions, first_seed + local_count, config.num_envs - local_count))
+        self.counts = [local_count, config.num_envs - local_count][: len(self.groups)]
+
+    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nonzero inputs of all N screens, as :meth:`_Games.encode` (rows 0..N-1)."""
+        parts = [group.encode() for group in self.groups]
+        first_rows = np.cumsum([0, *self.counts[:-1]])
+        return (np.concatenate([rows + first for (rows, _, _), first in zip(parts, first_rows)]),
+                np.concatenate([columns for _, columns, _ in parts]), np.concatenate([values for *_, values in parts]))
+
+    def step(self, choices: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[float]]:
+        """Plays action indices (N,); returns (rewards (N,), truncated (N,), returns of finished games)."""
+        parts = np.split(choices, np.cumsum(self.counts[:-1]))
+        for group, part in reversed(list(zip(self.groups, parts))):  # the worker's first: both cores step
+            group.begin_step(part)
+        results = [group.end_step() for group in self.groups]
+        return (np.concatenate([r for r, _, _ in results]), np.concatenate([t for _, t, _ in results]),
+                [ret for *_, finished in results for ret in finished])
+
+    def close(self) -> None:
+        for group in self.groups:
+            if hasattr(group, "close"):
+                group.close()
+
+
 def train(
     config: TrainConfig,
     seed: int = 0,
@@ -609,6 +687,8 @@ def train(
     progress: bool = True,
     log_every_seconds: float | None = None,
     functions: PGFunctions = PGFunctions(),
+    callback: Callable[[History, PolicyNetwork], None] | None = None,
+    description: str = "REINFORCE",
 ) -> tuple[PolicyNetwork, History]:
     """Trains a policy on PixelPong with REINFORCE, ``config.num_envs`` games at once.
 
@@ -621,118 +701,75 @@ def train(
     ``config.num_workers=2`` a worker process steps half of the games (the same games and
     the same result as with one process, on two cores; the update stays in this process).
 
+    Args:
+        max_env_steps, max_seconds: the budget, env steps of all games together and seconds of
+            training; at least one; whichever binds first stops it (and ends the learning-rate
+            decay, with ``config.anneal_learning_rate``).
+        functions: sampling, reward-to-go, normalisation and loss (a learner's own, say).
+        callback: called as ``callback(history, policy)`` after every update.
+        progress: show a progress bar of the budget that binds, labelled ``description``.
+        log_every_seconds: also print a line this often (for scripts and logs).
+
     Returns:
         (the trained policy, the :class:`History`).
     """
-    if max_env_steps is None and max_seconds is None:
-        raise ValueError("give a budget: max_env_steps or max_seconds")
     if config.num_workers not in (1, 2):
         raise ValueError(f"num_workers must be 1 or 2, got {config.num_workers!r}")
+    budget = TrainingBudget(max_env_steps, max_seconds)  # a clear error before any process starts
     torch.manual_seed(seed)
     policy = policy if policy is not None else make_policy(config)
     optimizer = _make_optimizer(policy, config)
     generator = torch.Generator().manual_seed(seed)
-    num_games = config.num_envs
-    local_count = num_games if config.num_workers == 1 else num_games // 2
-    games = _Games(config, policy.actions, seed * 1000, local_count)
-    worker = connection = None
-    if config.num_workers == 2:
-        import multiprocessing
-
-        context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-        connection, worker_end = context.Pipe()
-        worker = context.Process(
-            target=_games_worker,
-            args=(worker_end, config, policy.actions, seed * 1000 + local_count, num_games - local_count),
-            daemon=True,
-        )
-        worker.start()
-        remote_inputs = connection.recv()
-
-    buffer = _StepBuffer(num_games)
+    games = _GameGroups(config, policy.actions, seed * 1000)
+    buffer = _StepBuffer(config.num_envs)
     finished_returns: list[float] = []
     points_won = points_lost = 0
     history = History()
     env_steps = 0
-    start = time.perf_counter()
-    last_log = start
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=max_env_steps, unit="step", unit_scale=True, mininterval=1.0)
-
-    def out_of_budget() -> bool:
-        return (max_env_steps is not None and env_steps >= max_env_steps) or (
-            max_seconds is not None and time.perf_counter() - start >= max_seconds
-        )
-
+    budget.start_clock()  # the worker's start-up does not count
+    last_log = budget.start
+    bar = BudgetBar(budget, description, enabled=progress)
     try:
-        while not out_of_budget():
+        while not budget.exhausted(env_steps):
+            # -- act: one network call picks the actions of all N games --
             rows, columns, values = games.encode()
-            if worker is not None:
-                remote_rows, remote_columns, remote_values = remote_inputs
-                rows = np.concatenate([rows, remote_rows + local_count])
-                columns = np.concatenate([columns, remote_columns])
-                values = np.concatenate([values, remote_values])
             with torch.no_grad():
-                logits, _ = policy.forward_sparse(*sparse_batch(rows, columns, values, num_games))
-                choices = sample_actions(logits, generator).numpy()
-            if worker is not None:
-                connection.send(choices[local_count:])
-            rewards, truncated, finished = games.step(choices[:local_count])
-            if worker is not None:
-                (remote_rewards, remote_truncated, remote_finished), remote_inputs = connection.recv()
-                rewards = np.concatenate([rewards, remote_rewards])
-                truncated = np.concatenate([truncated, remote_truncated])
-                finished = finished + remote_finished
+                logits, _ = policy.forward_sparse(*sparse_batch(rows, columns, values, config.num_envs))
+                choices = functions.sample_actions(logits, generator).numpy()
+            rewards, truncated, finished = games.step(choices)
+            buffer.add(rows, columns, values, choices, rewards, truncated)
             finished_returns.extend(finished)
             points_won += int((rewards > 0).sum())
             points_lost += int((rewards < 0).sum())
-            buffer.add(rows, columns, values, choices, rewards, truncated)
-            env_steps += num_games
-            if bar is not None:
-                bar.update(num_games)
+            env_steps += config.num_envs
+            if buffer.finished_steps() < config.batch_steps:
+                continue
 
-            if buffer.finished_steps() >= config.batch_steps:
-                if config.anneal_learning_rate:
-                    spent = max(
-                        env_steps / max_env_steps if max_env_steps else 0.0,
-                        (time.perf_counter() - start) / max_seconds if max_seconds else 0.0,
-                    )
-                    for group in optimizer.param_groups:
-                        group["lr"] = config.learning_rate * max(1.0 - spent, 0.0)
-                stats = _update(policy, optimizer, config, *buffer.take(config.gamma, functions.discounted_reward_to_go),
-                                functions=functions)
-                history.env_steps.append(env_steps)
-                history.wall_seconds.append(time.perf_counter() - start)
-                history.point_win_rate.append(points_won / max(points_won + points_lost, 1))
-                recent = finished_returns[-20:]
-                history.mean_return.append(float(np.mean(recent)) if recent else float("nan"))
-                history.return_std.append(float(np.std(recent, ddof=1)) if len(recent) >= 2 else float("nan"))
-                history.games.append(len(finished_returns))
-                history.loss.append(stats["loss"])
-                history.entropy.append(stats["entropy"])
-                history.advantage_std.append(stats["advantage_std"])
-                points_won = points_lost = 0
-                if bar is not None:
-                    shown = history.mean_return[-1]
-                    bar.set_postfix(ret="-" if np.isnan(shown) else f"{shown:.1f}", won=f"{history.point_win_rate[-1]:.2f}")
-                if log_every_seconds is not None and time.perf_counter() - last_log >= log_every_seconds:
-                    last_log = time.perf_counter()
-                    print(
-                        f"{history.wall_seconds[-1]:7.0f}s {env_steps:10d} steps {len(finished_returns):6d} games "
-                        f"return(last 20) {history.mean_return[-1]:6.2f} points won {history.point_win_rate[-1]:.3f}",
-                        flush=True,
-                    )
+            # -- learn: one gradient step on the finished points --
+            if config.anneal_learning_rate:
+                for group in optimizer.param_groups:
+                    group["lr"] = config.learning_rate * max(1.0 - budget.spent(env_steps), 0.0)
+            stats = _update(policy, optimizer, config, *buffer.take(config.gamma, functions.discounted_reward_to_go),
+                            functions=functions)
+            recent = finished_returns[-20:]
+            history.add(env_steps=env_steps, wall_time_s=budget.elapsed,
+                        point_win_rate=points_won / max(points_won + points_lost, 1),
+                        mean_return=float(np.mean(recent)) if recent else float("nan"),
+                        return_std=float(np.std(recent, ddof=1)) if len(recent) >= 2 else float("nan"),
+                        games=len(finished_returns), **stats)
+            points_won = points_lost = 0
+            bar.update(env_steps, ret="-" if not recent else f"{history.mean_return[-1]:.1f}",
+                       won=f"{history.point_win_rate[-1]:.2f}")
+            if callback is not None:
+                callback(history, policy)
+            if log_every_seconds is not None and budget.elapsed - (last_log - budget.start) >= log_every_seconds:
+                last_log = budget.start + budget.elapsed
+                print(f"{history.wall_time_s[-1]:7.0f}s {env_steps:10d} steps {len(finished_returns):6d} games "
+                      f"return(last 20) {history.mean_return[-1]:6.2f} points won {history.point_win_rate[-1]:.3f}",
+                      flush=True)
     finally:
-        if worker is not None:
-            connection.send(None)
-            worker.join(timeout=10)
-            if worker.is_alive():
-                worker.terminate()
-        if bar is not None:
-            bar.close()
+        games.close()
+        bar.close()
     return policy, history
 
 
