@@ -32,9 +32,12 @@ class BudgetBar:
                 bar.update(env_steps, ret=f"{recent_return:.1f}")
     """
 
-    def __init__(self, budget: TrainingBudget, description: str, *, enabled: bool = True):
+    def __init__(self, budget: TrainingBudget, description: str, *, enabled: bool = True, every_s: float = 0.5):
         self.budget = budget
         self.bar = None
+        self.every_s = every_s  # redraw at most this often: a trainer may call update() every env step
+        self._last_draw = -float("inf")
+        self._postfix: dict[str, str] = {}
         if enabled:
             steps_first = budget.max_seconds is None
             self.bar = tqdm(desc=description, dynamic_ncols=True, mininterval=0.5, unit_scale=True,
@@ -51,9 +54,20 @@ class BudgetBar:
             bar.bar_format = "{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]"
 
     def update(self, env_steps: int, **postfix: str) -> None:
-        """Move the bar to ``env_steps`` (and the time now); ``postfix`` is shown beside it (e.g. ``ret="1.5"``)."""
+        """Move the bar to ``env_steps`` (and the time now); ``postfix`` is shown beside it (e.g. ``ret="1.5"``)
+        and kept until a later call gives new values for its keys."""
         if self.bar is None:
             return
+        self._postfix.update(postfix)
+        self._env_steps = env_steps
+        now = self.budget.elapsed
+        if now - self._last_draw < self.every_s:
+            return
+        self._last_draw = now
+        self._draw(env_steps)
+
+    def _draw(self, env_steps: int) -> None:
+        postfix = self._postfix
         steps_fraction, seconds_fraction = self.budget.fractions(env_steps)
         if self.budget.max_env_steps is not None and self.budget.max_seconds is not None:
             wanted = "steps" if steps_fraction >= seconds_fraction else "seconds"
@@ -69,7 +83,10 @@ class BudgetBar:
         self.bar.refresh()
 
     def close(self) -> None:
+        """Draw the last state and close the bar."""
         if self.bar is not None:
+            if hasattr(self, "_env_steps"):
+                self._draw(self._env_steps)
             self.bar.close()
 
     def __enter__(self) -> BudgetBar:

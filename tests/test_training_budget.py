@@ -97,3 +97,18 @@ def test_start_clock_restarts_the_budget():
     clock.now += 9.0
     budget.start_clock()
     assert budget.elapsed == 0.0 and not budget.exhausted(0)
+
+
+def test_the_bar_redraws_at_most_twice_a_second_and_shows_the_last_state_when_closed():
+    budget, clock = budget_with_clock(max_env_steps=1000)
+    bar = BudgetBar(budget, "DDPG")
+    bar.update(1, eval="3.0")
+    for steps in range(2, 100):  # a trainer that calls it every env step
+        bar.update(steps)
+    assert bar.bar.n == 1
+    clock.now += 0.6
+    bar.update(150)
+    assert bar.bar.n == 150 and "eval=3.0" in str(bar.bar)  # the postfix is kept
+    bar.update(160)
+    bar.close()
+    assert bar.bar.n == 160

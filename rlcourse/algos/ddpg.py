@@ -27,7 +27,6 @@ from __future__ import annotations
 import copy
 import os
 import re
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -40,10 +39,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from rlcourse.algos.ppo import RunningMeanStd
+from rlcourse.budgets import TrainingBudget
 from rlcourse.checkpoints import load_checkpoint, save_checkpoint
 from rlcourse.evaluation import EvaluationResult, evaluate
 from rlcourse.paths import runs_dir
-from rlcourse.progress import progress_bar
+from rlcourse.progress import BudgetBar
 
 
 @dataclass
@@ -100,7 +100,7 @@ class DDPGConfig:
     """the first evaluation episode's seed (keep it away from the seeds you test on)"""
 
     @classmethod
-    def plain(cls, **changes) -> "DDPGConfig":
+    def plain(cls, **changes) -> DDPGConfig:
         """DDPG: one critic, the actor updated every step, no target smoothing."""
         settings = dict(clipped_double_q=False, policy_delay=1, target_policy_noise=0.0)
         settings.update(changes)
@@ -469,6 +469,18 @@ class History:
     best_index: int | None = None
     """the evaluation whose checkpoint :func:`train` restored (highest mean return)"""
 
+    def add_evaluation(self, steps: int, seconds: float, result: EvaluationResult, checkpoint: str,
+                       stats: dict[str, list[float]]) -> None:
+        """Append an evaluation's row, with the means of ``stats``' lists since the previous one (then emptied)."""
+        self.eval_steps.append(steps)
+        self.eval_seconds.append(seconds)
+        self.eval_returns.append(result.mean_return)
+        self.evaluations.append(result)
+        self.checkpoints.append(checkpoint)
+        for name, out in (("critic_loss", self.critic_loss), ("actor_loss", self.actor_loss), ("q", self.mean_q)):
+            out.append(float(np.mean(stats[name])) if stats[name] else float("nan"))
+            stats[name].clear()
+
     def add_log_row(self, steps: int, stats: dict[str, list[float]]) -> None:
         """Append a row to the ``log_*`` lists at ``steps`` env steps: the means of ``stats``' lists, which it then empties.
 
@@ -496,6 +508,53 @@ def _exploration_std(config: DDPGConfig, used: float) -> float:
     if config.exploration_noise_final is None:
         return config.exploration_noise
     return config.exploration_noise + min(used, 1.0) * (config.exploration_noise_final - config.exploration_noise)
+
+
+def _training_and_evaluation_envs(env: Callable[[], gym.Env] | gym.Env, evaluation_env: gym.Env | None
+                                   ) -> tuple[gym.Env, gym.Env, list[gym.Env]]:
+    """(training env, evaluation env, the envs made here, which train closes) for :func:`train`'s arguments."""
+    if isinstance(env, gym.Env):
+        return env, evaluation_env if evaluation_env is not None else env, []
+    train_env = env()
+    if evaluation_env is not None:
+        return train_env, evaluation_env, [train_env]
+    eval_env = env()
+    return train_env, eval_env, [train_env, eval_env]
+
+
+def _exploring_action(agent: Agent, observation: np.ndarray, action_size: int, steps: int, config: DDPGConfig,
+                      rng: np.random.Generator, spent: float) -> np.ndarray:
+    """(A,) in [-1, 1]: uniform during the warm-up, else the actor's action plus Gaussian noise."""
+    if steps < config.learning_starts and config.random_warmup:
+        return rng.uniform(-1.0, 1.0, size=action_size).astype(np.float32)
+    with torch.no_grad():
+        action = agent.actor(agent.normalize(observation[None]))[0].numpy()
+    return np.clip(action + rng.normal(0.0, _exploration_std(config, spent), size=action.shape), -1.0, 1.0
+                   ).astype(np.float32)
+
+
+class _Episode:
+    """The training episode in progress: its return, length, and the diagnostics :class:`History` keeps."""
+
+    def __init__(self, gamma: float, reward_scale: float):
+        self.gamma, self.reward_scale = gamma, reward_scale
+        self.total, self.length, self.discounted, self.discount = 0.0, 0, 0.0, 1.0
+        self.start_q = float("nan")
+
+    def add(self, reward: float) -> None:
+        self.total += reward
+        self.discounted += self.discount * reward * self.reward_scale
+        self.discount *= self.gamma
+        self.length += 1
+
+    def record(self, history: History, steps: int) -> None:
+        """Append the ended episode to ``history`` and start the next one."""
+        history.episode_end_steps.append(steps)
+        history.episode_returns.append(self.total)
+        history.episode_lengths.append(self.length)
+        history.episode_start_q.append(self.start_q)
+        history.episode_discounted_returns.append(self.discounted)
+        self.__init__(self.gamma, self.reward_scale)
 
 
 def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None, seed: int = 0, *,
@@ -534,21 +593,9 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
     Returns:
         The agent (``agent.policy`` acts; its actor is the best evaluated one) and the :class:`History`.
     """
-    if max_env_steps is None and max_seconds is None:
-        raise ValueError("give a budget: max_env_steps or max_seconds")
+    budget = TrainingBudget(max_env_steps, max_seconds)
     config = config or DDPGConfig()
-    if isinstance(env, gym.Env):
-        train_env, made = env, []
-    else:
-        train_env = env()
-        made = [train_env]
-    if evaluation_env is not None:
-        eval_env = evaluation_env
-    elif made:
-        eval_env = env()
-        made.append(eval_env)
-    else:
-        eval_env = train_env
+    train_env, eval_env, made = _training_and_evaluation_envs(env, evaluation_env)
     space = train_env.action_space
     if not isinstance(space, gym.spaces.Box):
         raise ValueError(f"DDPG is for continuous (Box) actions, got {space}")
@@ -565,70 +612,43 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
     critic_optimizer = torch.optim.Adam(agent.critics.parameters(), lr=config.critic_learning_rate)
     memory = ReplayMemory(min(config.buffer_size, max_env_steps or config.buffer_size), observation_size, action_size)
     history = History()
-    stats: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q": []}
+    stats: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q": []}  # since the last evaluation
     log_stats: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q": []}  # since the last log row
 
-    steps, start = 0, time.perf_counter()
+    steps = 0
+    budget.start_clock()
     observation, _ = train_env.reset(seed=seed)
-    episode_return, episode_length = 0.0, 0
-    episode_start_q, episode_discounted, discount = float("nan"), 0.0, 1.0
-    bar = progress_bar(max_env_steps, description) if progress else None
-
-    def used() -> float:
-        return max(steps / max_env_steps if max_env_steps else 0.0,
-                   (time.perf_counter() - start) / max_seconds if max_seconds else 0.0)
+    episode = _Episode(config.gamma, config.reward_scale)
+    bar = BudgetBar(budget, description, enabled=progress)
 
     def run_evaluation() -> None:
         result = evaluate_fn(eval_env, agent.policy, episodes=config.eval_episodes, seed=config.eval_seed)
         path = save_checkpoint(agent.actor, checkpoint_dir / f"actor_{steps:08d}.pt")
-        history.eval_steps.append(steps)
-        history.eval_seconds.append(time.perf_counter() - start)
-        history.eval_returns.append(result.mean_return)
-        history.evaluations.append(result)
-        history.checkpoints.append(str(path))
-        for name, out in (("critic_loss", history.critic_loss), ("actor_loss", history.actor_loss),
-                          ("q", history.mean_q)):
-            out.append(float(np.mean(stats[name])) if stats[name] else float("nan"))
-            stats[name].clear()
-        if bar is not None:
-            bar.set_postfix(eval=f"{result.mean_return:.1f}", best=f"{max(history.eval_returns):.1f}")
+        history.add_evaluation(steps, budget.elapsed, result, str(path), stats)
+        bar.update(steps, eval=f"{result.mean_return:.1f}", best=f"{max(history.eval_returns):.1f}")
         if on_evaluation is not None:
             on_evaluation(history)
 
     try:
-        while used() < 1.0:
+        while not budget.exhausted(steps):
             if config.normalize_observations:  # every observation acted on, first ones of episodes included
                 agent.actor.obs_rms.update(observation[None])
             # -- act: random during the warm-up, then the actor plus Gaussian noise --
-            if steps < config.learning_starts and config.random_warmup:
-                action = rng.uniform(-1.0, 1.0, size=action_size).astype(np.float32)
-            else:
+            action = _exploring_action(agent, observation, action_size, steps, config, rng, budget.spent(steps))
+            if episode.length == 0:  # diagnostics only: what the critic expects this episode to earn
                 with torch.no_grad():
-                    action = agent.actor(agent.normalize(observation[None]))[0].numpy()
-                action = np.clip(action + rng.normal(0.0, _exploration_std(config, used()), size=action_size),
-                                 -1.0, 1.0).astype(np.float32)
-            if episode_length == 0:  # diagnostics only: what the critic expects this episode to earn
-                with torch.no_grad():
-                    episode_start_q = agent.critics[0](agent.normalize(observation[None]),
+                    episode.start_q = agent.critics[0](agent.normalize(observation[None]),
                                                        torch.from_numpy(action[None])).item()
-            next_observation, reward, terminated, truncated, _ = train_env.step(functions.map_action(action, space.low, space.high))
+            next_observation, reward, terminated, truncated, _ = train_env.step(
+                functions.map_action(action, space.low, space.high))
             # CRUCIAL: store `terminated`, not `terminated or truncated`: a time-limit cut must bootstrap.
             memory.add(observation, action, float(reward) * config.reward_scale, next_observation, terminated)
             observation = next_observation
-            episode_return += float(reward)
-            episode_discounted += discount * float(reward) * config.reward_scale
-            discount *= config.gamma
-            episode_length += 1
+            episode.add(float(reward))
             steps += 1
             if terminated or truncated:
-                history.episode_end_steps.append(steps)
-                history.episode_returns.append(episode_return)
-                history.episode_lengths.append(episode_length)
-                history.episode_start_q.append(episode_start_q)
-                history.episode_discounted_returns.append(episode_discounted)
+                episode.record(history, steps)
                 observation, _ = train_env.reset()
-                episode_return, episode_length = 0.0, 0
-                episode_discounted, discount = 0.0, 1.0
 
             # -- learn: one critic update per env step once the warm-up is over --
             if steps > config.learning_starts:
@@ -643,19 +663,16 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                 if history.updates % LOG_EVERY_UPDATES == 0:
                     history.add_log_row(steps, log_stats)
 
-            if bar is not None:
-                bar.update(1)
+            bar.update(steps)
             if steps % config.eval_every_steps == 0:
                 run_evaluation()
                 if eval_env is train_env:  # a fresh seed: after evaluate's seeded resets, the env's own stream would repeat
                     observation, _ = train_env.reset(seed=int(rng.integers(2**31)))
-                    episode_return, episode_length = 0.0, 0
-                    episode_discounted, discount = 0.0, 1.0
+                    episode = _Episode(config.gamma, config.reward_scale)
         if not history.eval_steps or history.eval_steps[-1] != steps:
             run_evaluation()
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
         for made_env in made:
             made_env.close()
 
