@@ -154,8 +154,20 @@ def test_dagger_aggregates_and_evaluates_each_iteration():
     assert len(history.mean_return) == len(history.forward_return) == 3
     assert history.dataset_size[0] >= 200
     assert all(b - a >= 100 for a, b in zip(history.dataset_size, history.dataset_size[1:]))
+    assert history.env_steps == history.dataset_size  # every collected step is in the buffer, nothing else
+    assert history.wall_time_s == sorted(history.wall_time_s) and history.wall_time_s[0] > 0
     _, bc_only = imitation.run_dagger(env, pendulum_expert, config, seed=0, dagger=False, progress=False)
     assert len(bc_only.mean_return) == 1 and bc_only.mean_return[0] == history.mean_return[0]
+
+
+def test_run_dagger_calls_back_after_every_iteration():
+    env = gym.make("InvertedPendulum-v5")
+    config = imitation.ImitationConfig(expert_steps=200, train_steps_per_iteration=20, dagger_iterations=2,
+                                       dagger_steps=100, episode_length=200, eval_episodes=1)
+    seen = []
+    imitation.run_dagger(env, pendulum_expert, config, seed=0, progress=False,
+                         callback=lambda history, policy: seen.append((len(history.iteration), type(policy).__name__)))
+    assert seen == [(1, "MLPPolicy"), (2, "MLPPolicy"), (3, "MLPPolicy")]
 
 
 def test_run_dagger_uses_the_learners_functions():

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -385,6 +386,10 @@ class ImitationHistory:
 
     iteration: list[int] = field(default_factory=list)
     """0 for behaviour cloning, then 1..n (the horizontal axis of the training signals)"""
+    env_steps: list[int] = field(default_factory=list)
+    """env steps of the data so far: the expert's, then the learner's DAgger rollouts (not the evaluations')"""
+    wall_time_s: list[float] = field(default_factory=list)
+    """seconds since the training started (the expert's data collection included, when run_dagger collects it)"""
     mean_return: list[float] = field(default_factory=list)
     std_return: list[float] = field(default_factory=list)
     forward_return: list[float] = field(default_factory=list)
@@ -420,7 +425,8 @@ def _expert_disagreement(trajectories: list[Trajectory], expert: Callable[[np.nd
 def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config: ImitationConfig | None = None,
                seed: int = 0, dagger: bool = True, expert_data: list[Trajectory] | None = None,
                functions: ImitationFunctions = ImitationFunctions(), progress: bool = True,
-               description: str = "DAgger") -> tuple[MLPPolicy, ImitationHistory]:
+               description: str = "DAgger",
+               callback: Callable[[ImitationHistory, MLPPolicy], None] | None = None) -> tuple[MLPPolicy, ImitationHistory]:
     """Behaviour cloning on expert data, then (``dagger=True``) DAgger's iterations; evaluate after each.
 
     Iteration 0 trains on the expert data alone (behaviour cloning). Each later iteration rolls
@@ -440,6 +446,11 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
             of them, when None); pass the same data to compare BC and DAgger fairly.
         functions: the collecting, sampling, BC update and relabelling (a learner's own, say).
         progress: show a progress bar over the iterations with the latest return.
+        description: the progress bar's label.
+        callback: called as ``callback(history, policy)`` after every iteration's evaluation.
+
+    The budget is the number of iterations (``config.dagger_iterations``), so the env steps are
+    known in advance: ``expert_steps + dagger_iterations * dagger_steps`` (and the evaluations').
 
     Returns:
         The learner and its :class:`ImitationHistory`.
@@ -452,11 +463,13 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     buffer = ReplayBuffer()
     history = ImitationHistory()
+    start = time.perf_counter()
     if expert_data is None:
         expert_data = functions.collect_trajectories(env, expert, config.expert_steps, config.episode_length, seed)
     buffer.add(np.concatenate([t.observations for t in expert_data]), np.concatenate([t.actions for t in expert_data]))
     if config.normalize_inputs:
         policy.fit_normalization(buffer.observations)
+    env_steps = len(buffer)
 
     iterations = config.dagger_iterations + 1 if dagger else 1
     bar = progress_bar(iterations, description, unit="iteration") if progress else None
@@ -468,12 +481,15 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
                 visited = functions.collect_trajectories(env, policy.policy, config.dagger_steps,
                                                          config.episode_length, int(rng.integers(2**31)))
                 buffer = functions.relabel_and_aggregate(buffer, visited, expert, env.action_space)
+                env_steps += sum(len(t.actions) for t in visited)
             loss = float("nan")
             for _ in range(config.train_steps_per_iteration):
                 loss = functions.bc_update(policy, optimizer, *functions.sample(buffer, config.batch_size, rng))
             evaluation = evaluate_policy(env, policy.policy, config.eval_episodes, config.episode_length,
                                          config.eval_seed)
             history.iteration.append(iteration)
+            history.env_steps.append(env_steps)
+            history.wall_time_s.append(time.perf_counter() - start)
             history.mean_return.append(float(np.mean([t.episode_return for t in evaluation])))
             history.std_return.append(float(np.std([t.episode_return for t in evaluation])))
             history.forward_return.append(float(np.mean([t.forward_return for t in evaluation])))
@@ -484,6 +500,8 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(ret=f"{history.mean_return[-1]:.0f}", data=len(buffer))
+            if callback is not None:
+                callback(history, policy)
     finally:
         if bar is not None:
             bar.close()
