@@ -15,6 +15,7 @@ from rlcourse.algos.ppo import (
     clipped_surrogate_loss,
     generalized_advantage_estimates,
     load_agent,
+    make_vector_env,
     save_agent,
     train,
     value_loss,
@@ -195,16 +196,26 @@ def test_ppo_learns_a_one_step_bandit():
     assert history.success_rate[-1] > history.success_rate[0]
 
 
-@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
 @pytest.mark.parametrize("truncate", [False, True])
-def test_episode_bookkeeping_skips_autoreset_steps(mode, truncate):
+def test_episode_bookkeeping_with_same_step_autoreset(truncate):
     envs = gym.vector.SyncVectorEnv([lambda: Corridor(truncate) for _ in range(2)],
-                                    autoreset_mode=gym.vector.AutoresetMode(mode))
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     _, history = train(envs, SMALL, seed=0, max_env_steps=2 * 32 * 2, progress=False)
-    assert history.mean_return == [3.0, 3.0]  # the reward-0 reset steps of next-step mode are not counted
+    assert history.mean_return == [3.0, 3.0]
     assert history.mean_length == [3.0, 3.0]
-    # 32 steps per env: 8 episodes in next-step mode (4 steps each with the reset), 10 in same-step mode
-    assert history.episodes[0] == (2 * 8 if mode == "NextStep" else 2 * 10)
+    assert history.episodes[0] == 2 * 10  # 32 steps per env: 10 whole episodes of 3 steps
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "Disabled"])
+def test_train_says_it_needs_same_step_autoreset(mode):
+    envs = gym.vector.SyncVectorEnv([lambda: Corridor(False) for _ in range(2)], autoreset_mode=gym.vector.AutoresetMode(mode))
+    with pytest.raises(ValueError, match="needs a vector env with same-step autoreset"):
+        train(envs, SMALL, seed=0, max_env_steps=64, progress=False)
+
+
+def test_make_vector_env_resets_in_the_same_step():
+    envs = make_vector_env(lambda: Corridor(False), 2)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
 
 
 def test_train_stops_at_max_seconds():

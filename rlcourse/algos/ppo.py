@@ -135,14 +135,13 @@ class RewardScaler:
         self.discounted_return = np.zeros(num_envs)
         self.rms = RunningMeanStd(())
 
-    def __call__(self, rewards: np.ndarray, episode_ended: np.ndarray, valid: np.ndarray) -> np.ndarray:
-        """(N,) raw rewards -> (N,) scaled; ``valid`` False marks autoreset steps (left as 0)."""
-        self.discounted_return = np.where(valid, self.discounted_return * self.gamma + rewards, 0.0)
-        if valid.any():
-            self.rms.update(self.discounted_return[valid])
+    def __call__(self, rewards: np.ndarray, episode_ended: np.ndarray) -> np.ndarray:
+        """(N,) raw rewards -> (N,) scaled."""
+        self.discounted_return = self.discounted_return * self.gamma + rewards
+        self.rms.update(self.discounted_return)
         scaled = rewards / np.sqrt(self.rms.var.item() + 1e-8)
         self.discounted_return[episode_ended] = 0.0
-        return np.clip(scaled, -self.clip, self.clip) * valid
+        return np.clip(scaled, -self.clip, self.clip)
 
 
 # ---- the agent ---------------------------------------------------------------------------
@@ -441,8 +440,9 @@ class History:
 
 
 def make_vector_env(make_env: Callable[[], gym.Env], num_envs: int) -> gym.vector.SyncVectorEnv:
-    """``num_envs`` copies of ``make_env()`` stepped one after another in this process (next-step autoreset)."""
-    return gym.vector.SyncVectorEnv([make_env for _ in range(num_envs)])
+    """``num_envs`` copies of ``make_env()`` stepped one after another in this process, with same-step
+    autoreset as the course's batched envs (what :func:`train` needs)."""
+    return gym.vector.SyncVectorEnv([make_env for _ in range(num_envs)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
 def _ended_info(info: dict, key: str, ended: np.ndarray) -> np.ndarray | None:
@@ -462,8 +462,8 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
     """Train a PPO agent until ``max_env_steps`` or ``max_seconds`` runs out (at least one; whichever binds first).
 
     Args:
-        env: a function that makes one env (``num_envs`` copies run in a SyncVectorEnv) or a
-            vector env (its ``num_envs`` wins over the config's; next-step or same-step autoreset).
+        env: a function that makes one env (``num_envs`` copies run in :func:`make_vector_env`) or a
+            vector env with same-step autoreset (its ``num_envs`` wins over the config's).
         config: the hyperparameters (:class:`PPOConfig` defaults when None).
         seed: seeds torch, the minibatch order and the envs (env i gets ``seed + i``).
         max_env_steps: env steps in all, counting every env (autoreset steps included); None: no limit.
@@ -482,10 +482,9 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
     envs = env if isinstance(env, gym.vector.VectorEnv) else make_vector_env(env, config.num_envs)
     owns_envs = envs is not env
     mode = envs.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
-    mode = gym.vector.AutoresetMode(mode) if isinstance(mode, str) else mode
-    if mode == gym.vector.AutoresetMode.DISABLED:
-        raise ValueError("train needs a vector env that resets itself: next-step or same-step autoreset")
-    same_step = mode == gym.vector.AutoresetMode.SAME_STEP
+    if (gym.vector.AutoresetMode(mode) if isinstance(mode, str) else mode) != gym.vector.AutoresetMode.SAME_STEP:
+        raise ValueError(f"train needs a vector env with same-step autoreset, got {mode}: make it with "
+                         "autoreset_mode=gym.vector.AutoresetMode.SAME_STEP (ppo.make_vector_env does)")
     space = envs.single_action_space
     if not isinstance(space, gym.spaces.Box):
         raise ValueError(f"this PPO is for continuous (Box) actions, got {space}")
@@ -512,11 +511,9 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
     rewards = np.zeros((num_steps, num_envs))
     terminated = np.zeros((num_steps, num_envs), dtype=bool)
     truncated = np.zeros((num_steps, num_envs), dtype=bool)
-    valid = np.ones((num_steps, num_envs), dtype=bool)
 
     observation, _ = envs.reset(seed=seed)
     next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
-    resets_next = np.zeros(num_envs, dtype=bool)  # next-step mode: these envs' next step() is a reset
     episode_return = np.zeros(num_envs)
     episode_length = np.zeros(num_envs, dtype=int)
     # for the progress bar, the last finished episodes: a rollout is often shorter than an episode
@@ -532,7 +529,6 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
             # -- collect a rollout: T steps of N envs --
             for t in range(num_steps):
                 inputs[t] = next_inputs
-                valid[t] = ~resets_next
                 with torch.no_grad():
                     dist = agent.distribution(next_inputs)
                     action = dist.sample()
@@ -542,14 +538,11 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                 observation, reward, term, trunc, info = envs.step(np.clip(action.numpy(), space.low, space.high))
                 ended = term | trunc
                 reward = np.asarray(reward, dtype=np.float64)
-                episode_return += reward * valid[t]
-                episode_length += valid[t]
-                if reward_scaler is not None:
-                    rewards[t] = reward_scaler(reward, ended, valid[t])
-                else:
-                    rewards[t] = reward * valid[t]
+                episode_return += reward
+                episode_length += 1
+                rewards[t] = reward_scaler(reward, ended) if reward_scaler is not None else reward
                 terminated[t], truncated[t] = term, trunc
-                if same_step and trunc.any():
+                if trunc.any():
                     # the returned observation already belongs to the next episode: bootstrap
                     # the truncated step from its final observation here, then treat it as terminal
                     final = np.stack([np.asarray(o, dtype=np.float32).reshape(-1) for o in info["final_obs"][trunc]])
@@ -560,7 +553,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                 if ended.any():
                     ended_returns += episode_return[ended].tolist()
                     ended_lengths += episode_length[ended].tolist()
-                    episode_info = info.get("final_info", info) if same_step else info
+                    episode_info = info["final_info"]  # the ended episodes' (the top level's may be the new ones')
                     for key, out in (("is_success", successes), ("collision", collisions)):
                         got = _ended_info(episode_info, key, ended)
                         if got is None and key == "is_success":
@@ -569,7 +562,6 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                             out += got.tolist()
                     episode_return[ended] = 0.0
                     episode_length[ended] = 0
-                resets_next = ended if not same_step else np.zeros(num_envs, dtype=bool)
                 next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
             steps += num_steps * num_envs
 
@@ -579,11 +571,9 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
             advantages = functions.advantages(rewards, values.numpy(), terminated, truncated, last_value,
                                                          config.gamma, config.gae_lambda)
             returns = advantages + values.numpy()
-            keep = torch.as_tensor(valid.reshape(-1))
-            batch = Batch(inputs.reshape(-1, obs_size)[keep], actions.reshape(-1, space.shape[0])[keep],
-                          log_probs.reshape(-1)[keep], values.reshape(-1)[keep],
-                          torch.as_tensor(advantages.reshape(-1), dtype=torch.float32)[keep],
-                          torch.as_tensor(returns.reshape(-1), dtype=torch.float32)[keep])
+            batch = Batch(inputs.reshape(-1, obs_size), actions.reshape(-1, space.shape[0]), log_probs.reshape(-1),
+                          values.reshape(-1), torch.as_tensor(advantages.reshape(-1), dtype=torch.float32),
+                          torch.as_tensor(returns.reshape(-1), dtype=torch.float32))
             stats = ppo_update(agent, optimizer, batch, config, generator, functions)
             target_var = batch.returns.var().item()
             explained = float("nan") if target_var == 0 else 1 - (batch.returns - batch.values).var().item() / target_var
