@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
+from rlcourse.algos.normalization import RunningMeanStd
 from rlcourse.algos.ppo import (
     Agent,
     PPOConfig,
     PPOFunctions,
-    RunningMeanStd,
     clipped_surrogate_loss,
     generalized_advantage_estimates,
     load_agent,

@@ -38,7 +38,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from rlcourse.algos.ppo import RunningMeanStd
+from rlcourse.algos.normalization import RunningMeanStd
 from rlcourse.budgets import TrainingBudget
 from rlcourse.checkpoints import load_checkpoint, save_checkpoint
 from rlcourse.evaluation import EvaluationResult, evaluate
