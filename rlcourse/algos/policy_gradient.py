@@ -45,6 +45,16 @@ UP, DOWN, NOOP = 2, 3, 0  # ALE Pong's action numbers (RIGHT moves the paddle up
 
 
 # ---- preprocessing ----------------------------------------------------------------------
+def _field_red(frame: np.ndarray) -> np.ndarray:
+    """(..., 210, 160, 3) screen -> (..., 80, 80): channel 0 of the field (rows 35:195), every second row and column."""
+    return frame[..., 35:195:2, ::2, 0]
+
+
+def _is_lit(red: np.ndarray) -> np.ndarray:
+    """True where :func:`_field_red`'s values are not the background (144, or 109 outside the field)."""
+    return (red != 144) & (red != 109)
+
+
 def preprocess_frame(frame: np.ndarray, flatten: bool = True) -> np.ndarray:
     """Atari Pong's classic preprocessing (Karpathy's ``prepro``).
 
@@ -58,8 +68,7 @@ def preprocess_frame(frame: np.ndarray, flatten: bool = True) -> np.ndarray:
     Returns:
         float32 array of 0s and 1s, shape (..., 6400) or (..., 80, 80).
     """
-    red = frame[..., 35:195:2, ::2, 0]
-    image = ((red != 144) & (red != 109)).astype(np.float32)
+    image = _is_lit(_field_red(frame)).astype(np.float32)
     return image.reshape(*image.shape[:-2], FRAME_SIZE) if flatten else image
 
 
@@ -75,8 +84,7 @@ def lit_pixel_indices(frame: np.ndarray) -> np.ndarray:
     Returns:
         int64 array, shape (number of lit pixels,), sorted.
     """
-    red = frame[35:195:2, ::2, 0]
-    return np.flatnonzero((red != 144) & (red != 109))
+    return np.flatnonzero(_is_lit(_field_red(frame)))
 
 
 # ---- returns ----------------------------------------------------------------------------
@@ -245,8 +253,7 @@ class PongInputs:
         """N screens (210, 160, 3) -> (N, images * 6400) int8: frame and/or difference pixels.
 
         Remembers these screens as the previous ones of the next call."""
-        red = np.stack([frame[35:195:2, ::2, 0] for frame in frames])
-        current = ((red != 144) & (red != 109)).reshape(len(frames), FRAME_SIZE).view(np.int8)
+        current = _is_lit(np.stack([_field_red(frame) for frame in frames])).reshape(len(frames), FRAME_SIZE).view(np.int8)
         self.previous[self.fresh] = current[self.fresh]
         self.fresh[:] = False
         difference = current - self.previous
