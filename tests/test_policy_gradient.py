@@ -7,6 +7,7 @@ import pytest
 import torch
 from classic_pong import classic_prepro as classic_prepro_80x80  # noqa: E402  (tests/ is on the path)
 
+import rlcourse
 from rlcourse.algos import policy_gradient as pg
 from rlcourse.checkpoints import CheckpointError
 from rlcourse.envs.pixel_pong import PixelPongEnv
@@ -305,29 +306,37 @@ def test_train_needs_a_budget():
 
 # ---- checkpoints -----------------------------------------------------------------------------
 def test_save_and_load_policy_round_trip(tmp_path):
-    policy = pg.make_policy(pg.TrainConfig(hidden_size=16))
-    torch.nn.init.normal_(policy.logits_layer.weight)
-    path = tmp_path / "nested" / "policy.pt"
-    pg.save_policy(policy, path)
-    restored = pg.load_policy(pg.make_policy(pg.TrainConfig(hidden_size=16)), path)
-    for a, b in zip(policy.state_dict().values(), restored.state_dict().values()):
-        torch.testing.assert_close(a, b)
-    assert [p.name for p in path.parent.iterdir()] == ["policy.pt"]  # no temp file left
+    for config in (pg.TrainConfig(hidden_size=16), pg.TrainConfig(hidden_size=8, value_baseline=False,
+                                                                  input_kind="difference", block_sizes=(1,))):
+        policy = pg.make_policy(config)
+        torch.nn.init.normal_(policy.logits_layer.weight)
+        path = tmp_path / "nested" / "policy.pt"
+        assert pg.save_policy(policy, path) == path
+        restored = pg.load_policy(path)  # the sizes come from the weights
+        assert restored.state_dict().keys() == policy.state_dict().keys() and restored.actions == policy.actions
+        for a, b in zip(policy.state_dict().values(), restored.state_dict().values()):
+            torch.testing.assert_close(a, b)
+        assert [p.name for p in path.parent.iterdir()] == ["policy.pt"]  # no temp file left
 
 
 def test_load_policy_errors(tmp_path):
     policy = pg.make_policy(pg.TrainConfig(hidden_size=16))
     with pytest.raises(CheckpointError):
-        pg.load_policy(policy, tmp_path / "missing.pt")
+        pg.load_policy(tmp_path / "missing.pt")
     corrupted = tmp_path / "corrupted.pt"
     pg.save_policy(policy, corrupted)
     corrupted.write_bytes(corrupted.read_bytes()[:100])
     with pytest.raises(CheckpointError):
-        pg.load_policy(policy, corrupted)
-    other = tmp_path / "other.pt"
-    pg.save_policy(pg.make_policy(pg.TrainConfig(hidden_size=8)), other)
-    with pytest.raises(CheckpointError, match="hidden_weight"):
-        pg.load_policy(policy, other)
+        pg.load_policy(corrupted)
+    three = tmp_path / "three.pt"
+    pg.save_policy(pg.PolicyNetwork(64, 8, (pg.UP, pg.DOWN, pg.NOOP)), three)
+    with pytest.raises(CheckpointError, match="over 3 actions, not 2"):
+        pg.load_policy(three)
+    assert pg.load_policy(three, actions=(pg.UP, pg.DOWN, pg.NOOP)).actions == (pg.UP, pg.DOWN, pg.NOOP)
+    not_a_policy = tmp_path / "linear.pt"
+    rlcourse.save_checkpoint(torch.nn.Linear(2, 2), not_a_policy)
+    with pytest.raises(CheckpointError, match="not a policy"):
+        pg.load_policy(not_a_policy)
 
 
 def test_train_pongs_overrides_are_literals_never_code(tmp_path):

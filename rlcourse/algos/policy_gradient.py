@@ -28,6 +28,7 @@ import dataclasses
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from rlcourse.budgets import TrainingBudget
-from rlcourse.checkpoints import load_checkpoint, save_checkpoint
+from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from rlcourse.envs.pixel_pong import PixelPongEnv
 from rlcourse.progress import BudgetBar
 
@@ -824,17 +825,31 @@ def _update(
 
 
 # ---- checkpoints: weights only --------------------------------------------------------------
-def save_policy(policy: PolicyNetwork, path: str | os.PathLike) -> None:
-    """Writes the weights (``state_dict``, no pickle) to ``path`` atomically (temp file + rename)."""
-    save_checkpoint(policy, path)
+def save_policy(policy: PolicyNetwork, path: str | os.PathLike) -> Path:
+    """Writes the weights (``state_dict``, no pickle) to ``path`` atomically (temp file + rename); returns the path."""
+    return save_checkpoint(policy, path)
 
 
-def load_policy(policy: PolicyNetwork, path: str | os.PathLike) -> PolicyNetwork:
-    """Loads weights saved by :func:`save_policy` into ``policy`` (same architecture); returns it.
+def load_policy(path: str | os.PathLike, actions: Sequence[int] = (UP, DOWN)) -> PolicyNetwork:
+    """Rebuilds the :class:`PolicyNetwork` saved by :func:`save_policy`: its sizes are read off the weights.
+
+    Args:
+        path: the checkpoint.
+        actions: the env actions its outputs stand for (weights do not say); the default is
+            :class:`TrainConfig`'s.
 
     Raises:
-        rlcourse.checkpoints.CheckpointError: the file is missing, not a readable weights
-            file, or its tensors do not fit ``policy``.
+        rlcourse.checkpoints.CheckpointError: the file is missing, not a readable weights file,
+            not a policy's, or has another number of outputs than ``actions``.
     """
+    state = load_checkpoint(path)
+    if "hidden_weight" not in state or "logits_layer.weight" not in state:
+        raise CheckpointError(f"{path} is not a policy saved by save_policy (it has {sorted(state)[:4]}...)")
+    input_size, hidden_size = state["hidden_weight"].shape
+    outputs = state["logits_layer.weight"].shape[0]
+    if outputs != len(actions):
+        raise CheckpointError(f"{path} holds a policy over {outputs} actions, not {len(actions)}: pass its actions, "
+                              f"e.g. load_policy(path, actions=(UP, DOWN, NOOP))")
+    policy = PolicyNetwork(input_size, hidden_size, actions, value_head="value_layer.weight" in state)
     load_checkpoint(path, into=policy)
     return policy
