@@ -17,12 +17,12 @@ from rlcourse.algos.ddpg import (
     critic_target,
     load_actor,
     map_action,
+    save_actor,
     smoothed_target_action,
     soft_update,
     train,
     update,
 )
-from rlcourse.checkpoints import save_checkpoint
 from rlcourse.envs.quadrotor_hover import QuadrotorHoverEnv, evaluate_hover
 
 LOW, HIGH = np.array([-2.0, 0.0]), np.array([2.0, 4.0])
@@ -248,5 +248,5 @@ def test_a_shared_command_actor_moves_all_motors_together_within_the_offset(tmp_
     spread = actions.max(dim=1).values - actions.min(dim=1).values
     assert torch.all(spread <= 0.2 + 1e-6)
     torch.testing.assert_close(actions.mean(dim=1), torch.full((6,), float(np.tanh(0.5))), atol=0.01, rtol=0)
-    save_checkpoint(actor, tmp_path / "shared.pt")
+    assert save_actor(actor, tmp_path / "shared.pt") == tmp_path / "shared.pt"
     np.testing.assert_array_equal(load_actor(tmp_path / "shared.pt").policy(np.ones(3)), actor.policy(np.ones(3)))

@@ -281,3 +281,15 @@ def test_a_damaged_expert_is_refused_at_load(tmp_path, damage):
         match = "not a checkpoint"
     with pytest.raises(CheckpointError, match=match):
         imitation.load_expert(path, env)
+
+
+def test_save_and_load_the_learner(tmp_path):
+    policy = imitation.MLPPolicy(11, 3, (32, 16))
+    policy.fit_normalization(np.random.default_rng(0).normal(2.0, 3.0, size=(100, 11)))
+    path = imitation.save_policy(policy, tmp_path / "learner.pt")
+    restored = imitation.load_policy(path)
+    probe = np.random.default_rng(1).normal(size=(4, 11)).astype(np.float32)
+    np.testing.assert_array_equal(restored.policy(probe), policy.policy(probe))
+    rlcourse.save_checkpoint(torch.nn.Linear(2, 2), tmp_path / "other.pt")
+    with pytest.raises(rlcourse.CheckpointError, match="not a learner"):
+        imitation.load_policy(tmp_path / "other.pt")

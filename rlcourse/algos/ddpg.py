@@ -623,7 +623,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
 
     def run_evaluation() -> None:
         result = evaluate_fn(eval_env, agent.policy, episodes=config.eval_episodes, seed=config.eval_seed)
-        path = save_checkpoint(agent.actor, checkpoint_dir / f"actor_{steps:08d}.pt")
+        path = save_actor(agent.actor, checkpoint_dir / f"actor_{steps:08d}.pt")
         history.add_evaluation(steps, budget.elapsed, result, str(path), stats)
         bar.update(steps, eval=f"{result.mean_return:.1f}", best=f"{max(history.eval_returns):.1f}")
         if on_evaluation is not None:
@@ -682,6 +682,11 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
 
 
 # ---- checkpoints --------------------------------------------------------------------------
+def save_actor(actor: Actor, path: str | os.PathLike) -> Path:
+    """Write the actor's weights and settings (a ``state_dict``, no pickle) atomically; returns the path."""
+    return save_checkpoint(actor, path)
+
+
 def load_actor(path: str | os.PathLike) -> Actor:
     """Rebuild an :class:`Actor` from a checkpoint :func:`train` saved; the sizes are read off the weights."""
     state = load_checkpoint(path)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ import torch
 from torch import nn
 
 from rlcourse.algos import ddpg, ppo
-from rlcourse.checkpoints import CheckpointError, atomic_write_bytes, load_checkpoint
+from rlcourse.checkpoints import CheckpointError, atomic_write_bytes, load_checkpoint, save_checkpoint
 from rlcourse.progress import progress_bar
 
 
@@ -297,6 +298,27 @@ class MLPPolicy(nn.Module):
         single = np.ndim(observation) == 1
         action = self(torch.as_tensor(np.atleast_2d(observation), dtype=torch.float32)).numpy()
         return action[0] if single else action
+
+
+def save_policy(policy: MLPPolicy, path: str | os.PathLike) -> Path:
+    """Write the learner's weights and input statistics (a ``state_dict``, no pickle) atomically; returns the path."""
+    return save_checkpoint(policy, path)
+
+
+def load_policy(path: str | os.PathLike) -> MLPPolicy:
+    """Rebuild the :class:`MLPPolicy` saved by :func:`save_policy`; the sizes are read off the weights.
+
+    Raises:
+        rlcourse.checkpoints.CheckpointError: the file is missing, unreadable, or not such a policy's.
+    """
+    state = load_checkpoint(path)
+    layers = sorted((int(m.group(1)), state[key]) for key in state if (m := re.fullmatch(r"net\.(\d+)\.weight", key)))
+    if not layers or "input_mean" not in state:
+        raise CheckpointError(f"{path} is not a learner saved by imitation.save_policy (it has {sorted(state)[:4]}...)")
+    policy = MLPPolicy(int(layers[0][1].shape[1]), int(layers[-1][1].shape[0]),
+                       tuple(int(weight.shape[0]) for _, weight in layers[:-1]))
+    load_checkpoint(path, into=policy)
+    return policy
 
 
 def bc_update(policy: MLPPolicy, optimizer: torch.optim.Optimizer, observations: np.ndarray,
