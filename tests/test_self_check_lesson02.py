@@ -14,53 +14,68 @@ from rlcourse.algos import ddpg
 from rlcourse.envs.quadrotor_hover import QuadrotorHoverEnv
 from rlcourse.self_check import lesson_02
 
-B, GAMMA = 6, 0.9
+
+def actor_and_critic(seed: int = 0):
+    torch.manual_seed(seed)
+    actor = ddpg.Actor(18, -np.ones(4), np.ones(4), hidden_sizes=(16, 16))
+    critic = ddpg.Critic(18, 4, hidden_sizes=(16, 16))
+    observations = torch.randn(32, 18, generator=torch.Generator().manual_seed(seed + 1))
+    return actor, critic, observations
 
 
-def transitions(seed: int = 0):
-    generator = torch.Generator().manual_seed(seed)
-    rewards = torch.randn(B, generator=generator)
-    next_q = 5 + 3 * torch.randn(B, generator=generator)
-    terminated = torch.tensor([0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
-    return rewards, next_q, terminated
+def gradients(loss_fn, actor, critic, observations):
+    """The loss and the gradients it gives the actor's and the critic's weights."""
+    loss = loss_fn(actor, critic, observations)
+    actor_grads = torch.autograd.grad(loss, list(actor.parameters()), retain_graph=True)
+    critic_grads = torch.autograd.grad(loss, list(critic.parameters()))
+    return loss, actor_grads, critic_grads
 
 
-def test_the_planted_target_is_the_reference_with_q_as_a_column():
-    rewards, next_q, terminated = transitions()
-    planted = lesson_02.target_with_a_column(rewards, next_q, terminated, GAMMA)
-    reference = ddpg.critic_target(rewards, next_q, terminated, GAMMA)
-    assert reference.shape == (B,) and planted.shape == (B, B)
-    # y[i, j] = r_j + gamma (1 - terminated_j) Q'_i: row i takes transition i's future, column j everything else
-    expected = rewards[None, :] + GAMMA * (1 - terminated[None, :]) * next_q[:, None]
-    torch.testing.assert_close(planted, expected)
-    torch.testing.assert_close(torch.diagonal(planted), reference)  # only the diagonal is right
+@pytest.mark.parametrize("seed", [0, 3])
+def test_the_planted_actor_loss_is_the_reference_negated_in_value_and_gradient(seed):
+    actor, critic, observations = actor_and_critic(seed)
+    planted, planted_actor, planted_critic = gradients(lesson_02._actor_loss, actor, critic, observations)
+    reference, reference_actor, reference_critic = gradients(ddpg.actor_loss, actor, critic, observations)
+    assert planted.shape == reference.shape == ()
+    torch.testing.assert_close(planted, -reference)
+    assert abs(reference.item()) > 1e-4  # not a zero that hides the sign
+    for mine, theirs in zip(planted_actor, reference_actor, strict=True):
+        torch.testing.assert_close(mine, -theirs)
+    assert any(g.abs().max() > 0 for g in reference_actor)  # the actor's weights do get a gradient
+    # as with the reference, the chain rule passes through the critic, so its weights' .grad is filled too (negated
+    # here); only the actor's optimizer steps on this loss, and the critic's zeroes its .grad before its own step
+    for mine, theirs in zip(planted_critic, reference_critic, strict=True):
+        torch.testing.assert_close(mine, -theirs)
 
 
-def test_the_planted_target_teaches_every_transition_the_batch_mean_future():
-    rewards, next_q, terminated = transitions(1)
-    planted = lesson_02.target_with_a_column(rewards, next_q, terminated, GAMMA)
-    learnt = rewards + GAMMA * (1 - terminated) * next_q.mean()  # where the planted loss is smallest
-    q = learnt.clone().requires_grad_(True)
-    lesson_02.squared_error(q, planted).backward()
-    torch.testing.assert_close(q.grad, torch.zeros(B), atol=1e-6, rtol=0)
-    right = ddpg.critic_target(rewards, next_q, terminated, GAMMA).requires_grad_(True)
-    lesson_02.squared_error(right, planted).backward()
-    assert right.grad.abs().max() > 0.1  # the right values are not what the planted loss settles on
-    assert not torch.allclose(learnt, ddpg.critic_target(rewards, next_q, terminated, GAMMA))
+@pytest.mark.parametrize("seed", [0, 3])
+def test_an_actor_step_on_the_planted_loss_lowers_q_and_leaves_the_critic_alone(seed):
+    actor, critic, observations = actor_and_critic(seed)
+    critic_before = [parameter.detach().clone() for parameter in critic.parameters()]
+    with torch.no_grad():
+        q_before = critic(observations, actor(observations)).mean().item()
+    optimizer = torch.optim.SGD(actor.parameters(), lr=1e-2)
+    optimizer.zero_grad()
+    lesson_02._actor_loss(actor, critic, observations).backward()
+    optimizer.step()
+    with torch.no_grad():
+        q_after = critic(observations, actor(observations)).mean().item()
+    assert q_after < q_before  # the reference's step raises Q; the planted one lowers it
+    for before, after in zip(critic_before, critic.parameters(), strict=True):
+        torch.testing.assert_close(after.detach(), before)
 
 
-def test_the_written_out_loss_equals_the_reference_on_matching_shapes():
-    q, y = torch.randn(8), torch.randn(8)
-    torch.testing.assert_close(lesson_02.squared_error(q, y), ddpg.critic_loss(q, y))
-
-
-def test_the_planted_functions_change_only_the_target_and_warn_about_nothing():
-    base = ddpg.DDPGFunctions(actor_loss=lambda actor, critic, observations: ddpg.actor_loss(actor, critic, observations))
+def test_the_planted_functions_change_only_the_actor_loss_and_warn_about_nothing():
+    base = ddpg.DDPGFunctions(critic_loss=lambda q_values, targets: ddpg.critic_loss(q_values, targets))
     planted = lesson_02.planted_bug_functions(base)
     changed = {f.name for f in dataclasses.fields(planted) if getattr(planted, f.name) is not getattr(base, f.name)}
-    assert changed == {"critic_target", "critic_loss"}
-    assert planted.critic_target is lesson_02.target_with_a_column
-    assert lesson_02.planted_bug_functions().actor_loss is ddpg.actor_loss  # None: the references
+    assert changed == {"actor_loss"}
+    assert planted.actor_loss is lesson_02._actor_loss
+    references = lesson_02.planted_bug_functions()  # None: the references, but for the planted actor loss
+    for f in dataclasses.fields(references):
+        if f.name != "actor_loss":
+            assert getattr(references, f.name) is getattr(ddpg.DDPGFunctions(), f.name), f.name
+    assert "sign" not in lesson_02._actor_loss.__name__ and "flip" not in lesson_02._actor_loss.__name__
 
     torch.manual_seed(0)
     agent = ddpg.Agent(18, -np.ones(4, dtype=np.float32), np.ones(4, dtype=np.float32), (16, 16), num_critics=1)
@@ -70,9 +85,17 @@ def test_the_planted_functions_change_only_the_target_and_warn_about_nothing():
                        rng.normal(size=32).astype(np.float32), rng.normal(size=(32, 18)).astype(np.float32),
                        (rng.random(32) < 0.2).astype(np.float32))
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # torch's mse_loss would warn about the (B,) against (B, B) shapes
+        warnings.simplefilter("error")
         stats = ddpg.update(agent, *optimizers, batch, ddpg.DDPGConfig.plain(), update_actor=True, functions=planted)
     assert np.isfinite(stats["critic_loss"]) and np.isfinite(stats["actor_loss"])
+
+
+def test_the_find_the_bug_answer_is_the_flipped_sign():
+    question = lesson_02.FIND_THE_BUG.questions[0]
+    answer = question.choices[question.answer]
+    assert "actor loss" in answer and "sign" in answer
+    assert any("(B, 1)" in text for letter, text in question.choices.items() if letter != question.answer)
+    assert lesson_02.FIND_THE_BUG.grade({1: question.answer}, show=False).all_right
 
 
 class RecordingEnv(gym.Wrapper):

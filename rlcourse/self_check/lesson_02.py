@@ -1,8 +1,8 @@
 """Lesson 02's self-check (the TD target and its time-limit cut, clipped double Q, the actor's gradient,
 reading a critic's Q) and its find-the-bug exercise.
 
-For teachers: the find-the-bug run trains plain DDPG with :func:`planted_bug_functions`, whose TD
-target is :func:`target_with_a_column` (see its docstring for what goes wrong and what the curves show).
+For teachers: the find-the-bug run trains plain DDPG with :func:`planted_bug_functions`, whose actor
+loss has its sign flipped (:func:`_actor_loss`; see its docstring for what goes wrong and what the curves show).
 """
 
 from __future__ import annotations
@@ -86,40 +86,33 @@ QUIZ = Quiz("Self-check: lesson 02", (
 ))
 
 
-def target_with_a_column(rewards: torch.Tensor, next_q: torch.Tensor, terminated: torch.Tensor,
-                         gamma: float) -> torch.Tensor:
-    """The planted bug: DDPG's TD target with Q' as a (B, 1) column against the (B,) rewards and flags.
+def _actor_loss(actor: torch.nn.Module, critic: torch.nn.Module, observations: torch.Tensor) -> torch.Tensor:
+    """The planted bug (for teachers): the reference actor loss with its sign flipped, ``+mean(Q(s, mu(s)))``.
 
-    As if the target critic's raw (B, 1) output had been used without its ``squeeze(-1)``.
-    Broadcasting makes the target a (B, B) matrix, ``y[i, j] = r_j + gamma (1 - terminated_j) Q'_i``,
-    and the critic's mean squared error against it (each ``Q_j`` against column j) is smallest at
-    ``Q_j = r_j + gamma (1 - terminated_j) mean_i Q'_i``: every transition's future is the batch's
-    mean value, whatever state it leads to. The critic learns the reward of one step and a constant,
-    so its slope in the action says only how to earn the next step's reward, and the actor never
-    learns to fly. No error is raised: the loss's mean over a (B, B) matrix is a scalar too.
-
-    Args, returns: as :func:`rlcourse.algos.ddpg.critic_target` (but the result is (B, B)).
+    Exactly the negative of :func:`rlcourse.algos.ddpg.actor_loss`, so its gradient with respect to
+    the actor's weights is the reference's negated: the actor descends the critic's slope instead of
+    climbing it, towards the actions the critic rates lowest. Nothing fails and nothing warns. The
+    critic still fits honest TD targets, but of an actor that hunts for its lowest values, so Q falls
+    far below anything the flights earn: at full budget (25,000 env steps, seed 0) the mean Q on the
+    batches falls steadily to about -90 where the healthy run's climbs to about 11. The actor loss, now
+    ``+mean Q(s, mu(s))``, falls with it (to about -95) instead of mirroring it, so ``-actor loss - mean Q``
+    is about +190, not a few tenths; the critic loss grows from 0.16 to about 15 (the healthy run's
+    bumps to 1.05 and settles at 0.31); the training flights stay short (about 85 steps against the
+    healthy run's 250) and the evaluations fall from the untrained actor's 84 to about 40, every
+    flight a crash.
     """
-    return ddpg.critic_target(rewards, next_q.unsqueeze(-1), terminated, gamma)
-
-
-def squared_error(q_values: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-    """``mean((q_values - targets) ** 2)``: the reference critic loss, written out.
-
-    The same number as :func:`rlcourse.algos.ddpg.critic_loss` on (B,) inputs; it is here because
-    ``F.mse_loss`` warns when the shapes differ, which would give the planted bug away.
-    """
-    return ((q_values - targets) ** 2).mean()
+    return critic(observations, actor(observations)).mean()
 
 
 def planted_bug_functions(functions: ddpg.DDPGFunctions | None = None) -> ddpg.DDPGFunctions:
-    """``functions`` (the references when None) with the planted TD target, for the find-the-bug run.
+    """``functions`` (the references when None) with the planted actor loss, for the find-the-bug run.
 
-    The critic loss becomes :func:`squared_error` (equal to the reference), so that no warning names
-    the bug; everything else is ``functions``' own.
+    For teachers: the bug is the actor loss's sign (:func:`_actor_loss`, the reference's negative), so
+    the actor descends Q instead of ascending it; the signals it gives are in that function's
+    docstring. Everything else is ``functions``' own.
     """
     functions = functions or ddpg.DDPGFunctions()
-    return dataclasses.replace(functions, critic_target=target_with_a_column, critic_loss=squared_error)
+    return dataclasses.replace(functions, actor_loss=_actor_loss)
 
 
 FIND_THE_BUG = Quiz("Find the bug: lesson 02", (
@@ -134,23 +127,28 @@ FIND_THE_BUG = Quiz("Find the bug: lesson 02", (
                  "is the batch's mean value",
             "d": "the actor loss has the wrong sign: the actor descends the critic's slope instead of climbing it",
         },
-        answer="c",
-        explanation="Nothing in the run learns: the mean Q settles within a few thousand updates at a small "
-                    "negative value and stays there, the actor loss mirrors it, flat, the critic loss never falls "
-                    "as the healthy run's does, the flights stay about as short as the untrained actor's and the "
-                    "evaluations stay at or below its level. The critic's start values even match what those short "
-                    "flights earn: it is not an overestimate, it is a critic that cannot see the future. With the "
-                    "(B, B) target each $Q(s_j, a_j)$ is fitted to $r_j + \\gamma (1 - \\text{terminated}_j)$ times "
-                    "the *batch's mean* $Q'$, the same for every transition, so Q differs between actions only by "
-                    "the next step's reward, and the actor, which climbs Q's slope, has nothing to climb towards "
-                    "the target. The others look different: (a) changes only the rare flights that reach the "
-                    "10-second limit, a handful in these steps (the table counts them), so its curves would be the "
-                    "healthy run's; (b) still learns: its flights grow long and its evaluations rise, as fast as "
-                    "the healthy run's or faster, with a Q that dips below 0 on the way; (d) sends Q far "
-                    "below anything the flights earn, since the actor hunts the critic's lowest values, with the "
-                    "actor loss falling with it instead of mirroring it (the loss is then $+Q$), the critic loss "
-                    "growing and the evaluations below the untrained actor's.",
-        hint="Section 11: does the bug run's Q follow the flights, fall far below what they earn, or not move? And do "
-             "its flights get longer at all?",
+        answer="d",
+        explanation="The mean Q falls from the first updates on and keeps falling, to about -90 by 25,000 steps "
+                    "(the healthy run's climbs to about 11), far below anything the flights earn: the critic's "
+                    "$Q(s_0, a_0)$ of the last flights is about -74 against the -22 they earned. The actor loss "
+                    "falls with it, to about -95, instead of mirroring it (the loss is now $+Q(s, \\mu(s))$, so "
+                    "`-actor loss - mean Q` is about +190, not a few tenths); the critic loss grows from 0.16 to "
+                    "about 15 (the healthy run's bumps to 1.05 and settles at 0.31); the flights stay short, about "
+                    "85 steps against the healthy run's 250, and the evaluations fall from the untrained actor's "
+                    "84 to about 40, every flight a crash. With the sign flipped the actor moves its actions *down* "
+                    "the critic's slope, to what the critic rates lowest, so the TD target $r + \\gamma Q'(s', "
+                    "\\mu'(s'))$ values every next state by its worst action, and the critic's low errors, which "
+                    "the actor seeks out, feed on themselves: plain DDPG's overestimation, mirrored. The others "
+                    "look different: (a) changes only the rare flights that reach the 10-second limit, one in the "
+                    "healthy run's first 25,000 steps (the table counts them), so its curves would be the healthy "
+                    "run's; (b) still "
+                    "learns: its flights grow long and its evaluations rise, as fast as the healthy run's or "
+                    "faster, with a Q that dips below 0 on the way; (c) learns nothing but falls nowhere: the "
+                    "mean Q settles within a few thousand updates at about -2.7 and stays flat, the actor loss "
+                    "mirrors it at about +2.7 (`-actor loss - mean Q` near 0: the critic sees no better action), "
+                    "the critic loss creeps from 0.35 to 0.8 and the flights stay about 76 steps, the untrained "
+                    "actor's.",
+        hint="Section 11: does the bug run's Q follow the flights, fall far below what they earn, or not move? And "
+             "does its actor loss mirror its mean Q?",
     ),
 ))
