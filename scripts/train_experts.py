@@ -94,13 +94,13 @@ def main(argv: list[str] | None = None) -> int:
     else:
         config = dataclasses.replace(TD3_CONFIG, eval_episodes=args.eval_episodes, eval_seed=EVAL_SEED)
 
-        def on_evaluation(history: ddpg.History) -> None:
+        def on_evaluation(history: ddpg.History, agent: ddpg.Agent) -> None:
             result = history.evaluations[-1]
             checkpoint = history.checkpoints[-1]
             keep_if_best(result.mean_return, result.std_return, history.eval_steps[-1],
                          lambda: atomic_write_bytes(expert_path, Path(checkpoint).read_bytes()))
 
-        ddpg.train(make_env, config, seed=args.seed, max_seconds=args.minutes * 60, on_evaluation=on_evaluation,
+        ddpg.train(make_env, config, seed=args.seed, max_seconds=args.minutes * 60, callback=on_evaluation,
                    checkpoint_dir=REPO_ROOT / "runs" / "experts_td3" / f"{args.env_id}_seed{args.seed}",
                    description=args.env_id)
     summary_path = args.output / "experts.json"

@@ -174,7 +174,7 @@ def test_a_tiny_training_run_checkpoints_every_evaluation_and_restores_the_best(
     evaluations = []
     agent, history = train(lambda: QuadrotorHoverEnv(max_episode_steps=100), TINY, seed=0, max_env_steps=600,
                            evaluate_fn=evaluate_hover, checkpoint_dir=tmp_path,
-                           on_evaluation=lambda h: evaluations.append(len(h.eval_steps)), progress=False)
+                           callback=lambda h, agent: evaluations.append(len(h.eval_steps)), progress=False)
     assert history.eval_steps == [300, 600] and evaluations == [1, 2]
     assert history.updates == 400 and sum(history.episode_lengths) <= 600
     assert [p.split("/")[-1] for p in history.checkpoints] == ["actor_00000300.pt", "actor_00000600.pt"]

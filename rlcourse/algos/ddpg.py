@@ -560,7 +560,7 @@ class _Episode:
 def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None, seed: int = 0, *,
           max_env_steps: int | None = None, max_seconds: float | None = None,
           evaluate_fn: Callable[..., EvaluationResult] = evaluate, evaluation_env: gym.Env | None = None,
-          checkpoint_dir: str | os.PathLike | None = None, on_evaluation: Callable[[History], None] | None = None,
+          checkpoint_dir: str | os.PathLike | None = None, callback: Callable[[History, Agent], None] | None = None,
           progress: bool = True, description: str = "DDPG",
           functions: DDPGFunctions = DDPGFunctions()) -> tuple[Agent, History]:
     """Train DDPG (or TD3, per ``config``) until ``max_env_steps`` or ``max_seconds`` runs out; restore the best actor.
@@ -568,7 +568,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
     Every ``config.eval_every_steps`` env steps (and once at the end) the deterministic actor
     flies ``config.eval_episodes`` episodes from seed ``config.eval_seed`` (the same episodes
     every time), its weights are saved to ``checkpoint_dir/actor_<steps>.pt`` (atomically,
-    weights only), and ``on_evaluation(history)`` is called. At the end the actor of the
+    weights only), and ``callback(history, agent)`` is called. At the end the actor of the
     evaluation with the highest mean return is loaded back: evaluations of DDPG-style agents
     swing a lot, and the last one is seldom the best.
 
@@ -584,7 +584,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
         evaluation_env: fly the evaluations in this env instead (say, the task's own reward
             while training on a shaped one); None: as described for ``env``.
         checkpoint_dir: where the checkpoints go (default ``runs/ddpg/seed<seed>``).
-        on_evaluation: called with the history after every evaluation (a live plot, say).
+        callback: called as ``callback(history, agent)`` after every evaluation (a live plot, say).
         progress: show a progress bar with the latest evaluation's return.
         description: the progress bar's label.
         functions: the replay sampling, action mapping, targets, losses and soft update (a
@@ -626,8 +626,8 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
         path = save_actor(agent.actor, checkpoint_dir / f"actor_{steps:08d}.pt")
         history.add_evaluation(steps, budget.elapsed, result, str(path), stats)
         bar.update(steps, eval=f"{result.mean_return:.1f}", best=f"{max(history.eval_returns):.1f}")
-        if on_evaluation is not None:
-            on_evaluation(history)
+        if callback is not None:
+            callback(history, agent)
 
     try:
         while not budget.exhausted(steps):
