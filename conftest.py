@@ -14,6 +14,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 # shell that started pytest exports RLCOURSE_RESULTS_DIR.
 os.environ["RLCOURSE_RESULTS_DIR"] = os.path.join(os.path.dirname(__file__), "runs", "test_results")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+# Under the tests an exercise check that fails raises (in JupyterLab it only prints); the solution
+# notebooks' run sets "all", so that a check left "not done" there fails too.
+os.environ["RLCOURSE_STRICT_CHECKS"] = "failed"
 
 # rlcourse picks MuJoCo's headless OpenGL backend only if it loads before mujoco: import it
 # first, so that a test module that imports mujoco at its top renders when run on its own too.

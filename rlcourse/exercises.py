@@ -16,6 +16,13 @@ followed by a check cell::
 The generator (``python -m rlcourse.build_notebooks``) replaces each solution region with a
 stub that raises ``NotImplementedError``. Calling an unfinished exercise then runs the reference
 instead and says so once, so the whole lesson runs before any exercise is done.
+
+A check compares values, and for functions of tensors (losses, targets) also gradients: the
+learner's function is called again with inputs that require gradients, and must pass gradients
+to each input and each module's weights as the reference does. So a loss with the right value
+whose gradient was cut (``.item()``, numpy, ``.detach()``) fails, and so does a target that should
+be a constant but carries a gradient. In JupyterLab a check prints; under the tests
+(``RLCOURSE_STRICT_CHECKS``) a failed one raises.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -60,6 +68,15 @@ def exercise(number: str, *, reference: Callable) -> Callable[[Callable], Callab
         return run
 
     return decorate
+
+
+STRICT_VARIABLE = "RLCOURSE_STRICT_CHECKS"
+"""Unset (JupyterLab): a check only prints. ``failed``: a failed check raises (the tests of notebooks/);
+``all``: a check not done raises too (the tests of solutions/)."""
+
+
+class ExerciseCheckError(AssertionError):
+    """A check failed where ``RLCOURSE_STRICT_CHECKS`` asks checks to raise (under the tests)."""
 
 
 @dataclass
@@ -113,7 +130,116 @@ def check_against_reference(function: Callable, reference: Callable, cases: Iter
                                f"  expected: {_short(expected)}\n"
                                f"  got:      {_short(got)}\n"
                                f"  ({difference})")
+        problem = _gradient_difference(learner, reference, args, kwargs)
+        if problem is not None:
+            return CheckResult(number, name, "failed",
+                               f"Exercise {number} `{name}`: case {index} has the right value, but {problem}\n"
+                               f"  inputs:   {_describe_inputs(args, kwargs)}")
     return CheckResult(number, name, "passed", f"Exercise {number} `{name}`: passed ({len(cases)} cases).")
+
+
+# ---- gradients: a loss must be the same function, not only the same number -------------------
+def _gradient_difference(learner: Callable, reference: Callable, args: tuple, kwargs: Mapping) -> str | None:
+    """None when ``learner`` passes gradients to the case's tensors and modules as ``reference`` does.
+
+    Both are called again on copies of the inputs whose floating-point tensors require gradients
+    (as they do in training); then the gradients of a fixed random weighting of each output are
+    compared, input by input. Functions of arrays, or that cannot take such inputs, are skipped.
+    """
+    try:
+        import torch
+    except ImportError:
+        return None
+    if not any(_differentiable(v, torch) for v in (*args, *kwargs.values())):
+        return None
+    ref_args, ref_kwargs, ref_leaves = _with_gradients(args, kwargs, torch)
+    try:
+        ref_out = reference(*ref_args, **ref_kwargs)
+    except Exception:
+        return None  # not a function of differentiable inputs: its values were checked above
+    learner_args, learner_kwargs, learner_leaves = _with_gradients(args, kwargs, torch)
+    ref_tensors = _output_tensors(ref_out, torch)
+    try:
+        learner_out = learner(*learner_args, **learner_kwargs)
+    except Exception as error:
+        if any(t.requires_grad for t in ref_tensors):
+            return (f"it raised {type(error).__name__}: {error} when its inputs require gradients, as they do in "
+                    "training. Use torch operations on them (no .numpy(), .item() or numpy functions).")
+        return None
+    learner_tensors = _output_tensors(learner_out, torch)
+    if not any(t.requires_grad for t in ref_tensors):
+        if any(t.requires_grad for t in learner_tensors):
+            return ("it carries a gradient where the reference's result is a constant: compute it under "
+                    "torch.no_grad() or .detach() it (a target must not be trained towards itself).")
+        return None
+    if not any(t.requires_grad for t in learner_tensors):
+        return ("it carries no gradient, so training would not change anything: a .item(), .detach(), "
+                "torch.no_grad() or a round trip through numpy cut it. Compute it with torch operations.")
+    if len(learner_tensors) != len(ref_tensors):
+        return None  # the value check above already compared the structure
+    ref_grads = _weighted_gradients(ref_tensors, ref_leaves, torch)
+    learner_grads = _weighted_gradients(learner_tensors, learner_leaves, torch)
+    for (name, expected), got in zip(ref_grads.items(), learner_grads.values()):
+        if torch.allclose(expected, got, rtol=1e-4, atol=1e-5):
+            continue
+        if not expected.any():
+            return (f"the gradient reaches {name}, where the reference's does not: that part must be a constant "
+                    "here (.detach() it).")
+        if not got.any():
+            return (f"no gradient reaches {name}: something cut it (.detach(), torch.no_grad(), .item() or numpy).")
+        worst = float((expected - got).abs().max())
+        return (f"its gradient with respect to {name} differs (largest difference {worst:.3g}): the value matches at "
+                "these inputs, but it is not the same function around them.")
+    return None
+
+
+def _differentiable(value, torch) -> bool:
+    return isinstance(value, torch.nn.Module) or (isinstance(value, torch.Tensor) and value.is_floating_point())
+
+
+def _with_gradients(args: tuple, kwargs: Mapping, torch):
+    """Copies of the inputs, floating tensors requiring gradients, and {name: leaf tensor} to differentiate by."""
+    leaves: dict[str, object] = {}
+
+    def prepare(value, name: str):
+        value = copy.deepcopy(value)
+        if isinstance(value, torch.nn.Module):
+            for parameter_name, parameter in value.named_parameters():
+                if parameter.requires_grad:
+                    leaves[f"`{name}.{parameter_name}`"] = parameter
+            return value
+        if isinstance(value, torch.Tensor) and value.is_floating_point():
+            leaf = value.detach().clone().requires_grad_(True)
+            leaves[f"`{name}`"] = leaf
+            return leaf * 1.0  # not a leaf: a function may change it in place, as it may its plain input
+        return value
+
+    new_args = tuple(prepare(v, f"argument {i + 1}") for i, v in enumerate(args))
+    new_kwargs = {k: prepare(v, k) for k, v in kwargs.items()}
+    return new_args, new_kwargs, leaves
+
+
+def _output_tensors(value, torch) -> list:
+    if isinstance(value, torch.Tensor):
+        return [value] if value.is_floating_point() else []
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = [getattr(value, f.name) for f in dataclasses.fields(value)]
+    if isinstance(value, Mapping):
+        value = list(value.values())
+    if isinstance(value, (tuple, list)):
+        return [t for item in value for t in _output_tensors(item, torch)]
+    return []
+
+
+def _weighted_gradients(outputs: list, leaves: dict, torch) -> dict:
+    """{leaf name: d(sum_k w_k . output_k)/d leaf} with fixed random weights w_k (zeros where unused)."""
+    generator = torch.Generator().manual_seed(0)
+    total = sum((out * torch.randn(out.shape, generator=generator, dtype=out.dtype)).sum()
+                for out in outputs if out.requires_grad)
+    names, tensors = list(leaves), list(leaves.values())
+    grads = torch.autograd.grad(total, tensors, allow_unused=True)
+    return {name: (g if g is not None else torch.zeros_like(t)).detach()
+            for name, t, g in zip(names, tensors, grads)}
 
 
 def check(function: Callable, cases: Iterable, **tolerances) -> CheckResult:
@@ -124,6 +250,9 @@ def check(function: Callable, cases: Iterable, **tolerances) -> CheckResult:
                         "decorate it with @rlcourse.exercise(number, reference=...).")
     result = check_against_reference(function, reference, cases, number=function.exercise_number, **tolerances)
     print(result.message)
+    strictness = os.environ.get(STRICT_VARIABLE, "").strip().lower()
+    if (result.status == "failed" and strictness in ("failed", "all")) or (result.status == "not done" and strictness == "all"):
+        raise ExerciseCheckError(result.message)
     return result
 
 

@@ -3,7 +3,8 @@
 nbval runs the learners' notebooks (notebooks/) once each in a fresh kernel; this test runs the
 solution notebooks in quick mode twice in one kernel with the working directory somewhere else,
 which catches cells that only work once (a file that already exists, a registered name, a
-recording that merges with the last one) or only from the repository folder.
+recording that merges with the last one) or only from the repository folder. Every exercise check
+there must pass (``RLCOURSE_STRICT_CHECKS=all`` makes a failed or unfinished one raise).
 """
 
 import nbclient
@@ -16,7 +17,8 @@ SOLUTIONS = sorted((REPO_ROOT / "solutions").glob("*.ipynb"))
 
 
 @pytest.mark.parametrize("path", SOLUTIONS, ids=lambda p: p.name)
-def test_runs_twice_in_one_kernel_from_another_folder(path, tmp_path):
+def test_runs_twice_in_one_kernel_from_another_folder(path, tmp_path, monkeypatch):
+    monkeypatch.setenv("RLCOURSE_STRICT_CHECKS", "all")  # the kernel inherits it: every check must pass
     notebook = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(notebook, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
