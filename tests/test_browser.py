@@ -4,7 +4,8 @@ Starts JupyterLab on 127.0.0.1 (a free port, a known token, a temp folder holdin
 notebooks/00_tour.ipynb, quick mode through the environment conftest.py sets), opens the copy,
 runs all cells and checks what a learner would see: no cell failed, every ``<video>`` has frames
 and plays, the Rerun viewer drew the recording (and draws it again after the page is saved and
-reloaded), the exercise's check cell printed its verdict, and
+reloaded), the exercise's check cell printed its verdict, the self-check showed its questions
+(maths typeset) and marked the unanswered stub, and
 the page asked no host but this machine for anything, except the one the Rerun viewer always asks
 (``api.github.com``, for its latest release; refused here and on an offline machine, harmlessly).
 A screenshot goes to ``runs/browser_tests/`` (git-ignored). Skips where Chromium is not installed.
@@ -167,6 +168,17 @@ def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
         check_text = "".join(_output_text(o) for o in check_cells[0]["outputs"])
         assert "Exercise 0.1 `discounted_return`: not done yet" in check_text, check_text
         assert page.get_by_text("Exercise 0.1 `discounted_return`: not done yet", exact=False).count() >= 1
+
+        # 2b. The self-check shows its questions and marks the (unanswered) stub as Markdown, maths typeset.
+        grade_cells = [c for c in state["cells"] if "lesson_00.QUIZ.grade(my_answers)" in c["source"]]
+        assert len(grade_cells) == 1
+        grade_markdown = "".join("".join(o.get("data", {}).get("text/markdown", "")) for o in grade_cells[0]["outputs"])
+        assert "Self-check: lesson 00: 0 of 4 right" in grade_markdown and "not answered" in grade_markdown, grade_markdown
+        questions = page.locator(".jp-RenderedMarkdown", has_text="What is the discounted return")
+        assert questions.count() == 1
+        questions.first.scroll_into_view_if_needed()
+        assert questions.first.locator("mjx-container, .MathJax").count() >= 1, "the quiz's maths is not typeset"
+        page.screenshot(path=str(screenshot_dir() / "lesson00_self_check.png"))
 
         # 3. Every video has frames and plays.
         videos = page.locator(".jp-OutputArea-output video")
