@@ -538,6 +538,10 @@ class _Episode:
 
     def __init__(self, gamma: float, reward_scale: float):
         self.gamma, self.reward_scale = gamma, reward_scale
+        self.restart()
+
+    def restart(self) -> None:
+        """Start a new episode's bookkeeping."""
         self.total, self.length, self.discounted, self.discount = 0.0, 0, 0.0, 1.0
         self.start_q = float("nan")
 
@@ -554,7 +558,7 @@ class _Episode:
         history.episode_lengths.append(self.length)
         history.episode_start_q.append(self.start_q)
         history.episode_discounted_returns.append(self.discounted)
-        self.__init__(self.gamma, self.reward_scale)
+        self.restart()
 
 
 def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None, seed: int = 0, *,
@@ -668,7 +672,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                 run_evaluation()
                 if eval_env is train_env:  # a fresh seed: after evaluate's seeded resets, the env's own stream would repeat
                     observation, _ = train_env.reset(seed=int(rng.integers(2**31)))
-                    episode = _Episode(config.gamma, config.reward_scale)
+                    episode.restart()
         if not history.eval_steps or history.eval_steps[-1] != steps:
             run_evaluation()
     finally:

@@ -735,7 +735,7 @@ def train(
     history = History()
     env_steps = 0
     budget.start_clock()  # the worker's start-up does not count
-    last_log = budget.start
+    last_log_s = 0.0  # budget.elapsed at the last printed line
     bar = BudgetBar(budget, description, enabled=progress)
     try:
         while not budget.exhausted(env_steps):
@@ -770,8 +770,8 @@ def train(
                        won=f"{history.point_win_rate[-1]:.2f}")
             if callback is not None:
                 callback(history, policy)
-            if log_every_seconds is not None and budget.elapsed - (last_log - budget.start) >= log_every_seconds:
-                last_log = budget.start + budget.elapsed
+            if log_every_seconds is not None and budget.elapsed - last_log_s >= log_every_seconds:
+                last_log_s = budget.elapsed
                 print(f"{history.wall_time_s[-1]:7.0f}s {env_steps:10d} steps {len(finished_returns):6d} games "
                       f"return(last 20) {history.mean_return[-1]:6.2f} points won {history.point_win_rate[-1]:.3f}",
                       flush=True)

@@ -320,7 +320,7 @@ class PPOFunctions:
 
 @dataclass
 class Batch:
-    """The valid transitions of a rollout, flattened to (B_valid, ...), inputs already normalised."""
+    """A rollout's transitions, flattened to (B, ...) with B = T * N, inputs already normalised."""
 
     inputs: torch.Tensor  # (B, D)
     actions: torch.Tensor  # (B, A), as sampled (before clipping to the action space)
@@ -530,7 +530,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                 next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
             steps += num_steps * num_envs
 
-            # -- advantages, then the update on the valid transitions --
+            # -- advantages, then the update on the rollout --
             with torch.no_grad():
                 last_value = agent.value(next_inputs).numpy()
             advantages = functions.advantages(rewards, values.numpy(), terminated, truncated, last_value,
