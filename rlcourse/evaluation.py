@@ -1,4 +1,4 @@
-"""Evaluating a policy: mean and spread of return, episode lengths, success rate."""
+"""Evaluating a policy: mean and spread of return, episode lengths, success rate; and when training first met a target."""
 
 from __future__ import annotations
 
@@ -163,3 +163,86 @@ def as_valid_action(space: gym.Space, action):
     if not space.contains(action):
         raise ActionSpaceError(f"The policy returned {action!r}, which is not in the action space {space}.")
     return action
+
+
+# ---- time to target: the first evaluation that met the lesson's target -------------------------
+@dataclass
+class TimeToTarget:
+    """When training first met a target: the wall time and env steps of the first evaluation that did.
+
+    ``time_s`` and ``env_steps`` are None when no evaluation met it. ``target`` says what was
+    asked, in words, for the record (for example ``"eval_return >= 0"``).
+    """
+
+    target: str
+    time_s: float | None = None
+    env_steps: int | None = None
+    evaluations: int = 0
+
+    @property
+    def reached(self) -> bool:
+        return self.time_s is not None
+
+    def record_fields(self) -> dict[str, object]:
+        """The fields ``rlcourse.record_result(..., **fields)`` stores: the target, and when it was met (absent if never)."""
+        fields: dict[str, object] = {"target": self.target}
+        if self.reached:
+            fields.update(time_to_target_s=round(self.time_s, 2), env_steps_to_target=int(self.env_steps))
+        return fields
+
+    def __str__(self) -> str:
+        if not self.reached:
+            return f"{self.target}: not reached in {self.evaluations} evaluations"
+        return f"{self.target}: reached after {self.time_s:.0f} s of training and {self.env_steps:,} env steps"
+
+
+def time_to_target(env_steps: list[int], wall_time_s: list[float], scores: list[float], target: float,
+                   *, higher_is_better: bool = True, name: str = "score", counts: list[int] | None = None,
+                   min_count: int = 1) -> TimeToTarget:
+    """The first of a series of evaluations whose score met ``target`` (``>=``, or ``<=`` if lower is better).
+
+    Args:
+        env_steps, wall_time_s, scores: one entry per evaluation, in the order they were made (N,).
+            A trainer's history rows serve too, with a training signal as the scores.
+        target: the score to reach; a score equal to it meets it.
+        name: what the score is, for the record's text.
+        counts, min_count: for a rate over each row's episodes (the success rate of the episodes that ended in
+            each update), ``counts`` (N,) says how many episodes each row's rate is over; each row's score is
+            then the rate pooled over the fewest trailing rows that hold at least ``min_count`` episodes (NaN
+            until that many have ended), so a rate read off a handful of early, short episodes cannot meet it.
+    """
+    if not len(env_steps) == len(wall_time_s) == len(scores):
+        raise ValueError(f"one env-step count, wall time and score per evaluation, got {len(env_steps)}, "
+                         f"{len(wall_time_s)} and {len(scores)}")
+    if counts is not None:
+        scores = _pooled_rates(scores, counts, min_count)
+        name = f"{name} (pooled over at least {min_count:,} episodes)"
+    result = TimeToTarget(f"{name} {'>=' if higher_is_better else '<='} {target:g}", evaluations=len(scores))
+    for steps, seconds, score in zip(env_steps, wall_time_s, scores):
+        met = score >= target if higher_is_better else score <= target
+        if np.isfinite(score) and met:
+            result.time_s, result.env_steps = float(seconds), int(steps)
+            break
+    return result
+
+
+def _pooled_rates(rates: list[float], counts: list[int], min_count: int) -> list[float]:
+    """Per row, the count-weighted mean of ``rates`` over the fewest trailing rows with ``min_count`` in all (N,)."""
+    if len(counts) != len(rates):
+        raise ValueError(f"one episode count per score, got {len(counts)} counts and {len(rates)} scores")
+    if min_count < 1:
+        raise ValueError(f"min_count must be at least 1, got {min_count}")
+    rates = np.nan_to_num(np.asarray(rates, dtype=float))  # a row where no episode ended has rate NaN, count 0
+    counts = np.asarray(counts, dtype=float)
+    successes, total = np.cumsum(rates * counts), np.cumsum(counts)
+    pooled = []
+    for i in range(len(rates)):
+        # the latest start j such that rows j..i hold at least min_count episodes
+        enough = np.flatnonzero(total[i] - np.concatenate([[0.0], total[:i]]) >= min_count)
+        if not enough.size:
+            pooled.append(np.nan)
+            continue
+        j = enough[-1]
+        before_s, before_n = (successes[j - 1], total[j - 1]) if j else (0.0, 0.0)
+        pooled.append(float((successes[i] - before_s) / (total[i] - before_n)))
+    return pooled

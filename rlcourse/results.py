@@ -60,7 +60,8 @@ def results_dir() -> Path:
 
 
 def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int | None = None,
-                  **metrics: float) -> Path:
+                  target: str | None = None, time_to_target_s: float | None = None,
+                  env_steps_to_target: int | None = None, **metrics: float) -> Path:
     """Write ``<results dir>/<lesson>_seed<seed>.json`` and return its path.
 
     In quick mode the file is ``<lesson>_seed<seed>_quick.json`` instead, and when the results
@@ -73,6 +74,9 @@ def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int 
         env_steps: environment steps the training used.
         wall_time_s: seconds of wall time the training took.
         seed: the training seed (default: :func:`rlcourse.training_seed`), a non-negative integer.
+        target, time_to_target_s, env_steps_to_target: the lesson's target in words, and the training
+            time and env steps of the first evaluation that met it (both None if none did); pass
+            ``**rlcourse.time_to_target(...).record_fields()``.
         metrics: the headline numbers (``score=...``, ``success_rate=...``); JSON numbers or text.
     """
     if not isinstance(lesson, str) or not lesson.isdigit():
@@ -87,6 +91,11 @@ def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int 
         print(f"Note: {', '.join(f'{n}={values[n]}' for n in not_finite)} recorded as null (not a finite number).",
               flush=True)
         values.update({name: None for name in not_finite})
+    if (time_to_target_s is None) != (env_steps_to_target is None):
+        raise ValueError("give both time_to_target_s and env_steps_to_target (the first evaluation that met the "
+                         "target), or neither (none did)")
+    if time_to_target_s is not None and target is None:
+        raise ValueError("a time to target needs the target it was measured against (target='eval_return >= 0')")
     quick = is_quick()
     record = {
         "lesson": lesson,
@@ -95,6 +104,9 @@ def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int 
         "env_steps": int(env_steps),
         "wall_time_s": round(float(wall_time_s), 2),
         "metrics": values,
+        **({"target": str(target)} if target is not None else {}),
+        **({"time_to_target_s": round(float(time_to_target_s), 2), "env_steps_to_target": int(env_steps_to_target)}
+           if time_to_target_s is not None else {}),
         "versions": _versions(),
         "machine": _machine(),
         "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -163,4 +175,8 @@ def _versions() -> dict[str, str]:
 
 
 def _machine() -> dict[str, object]:
-    return {"platform": platform.platform(), "processor": platform.machine(), "cpus": os.cpu_count()}
+    machine: dict[str, object] = {"platform": platform.platform(), "processor": platform.machine(),
+                                  "cpus": os.cpu_count()}
+    if hasattr(os, "getloadavg"):  # what else ran: a wall time measured beside other jobs is not a quiet machine's
+        machine["load_average_1_5_15_min"] = [round(load, 2) for load in os.getloadavg()]
+    return machine

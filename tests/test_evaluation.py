@@ -108,3 +108,36 @@ def test_evaluate_vector_env_counts_the_same_episodes_as_evaluate():
     assert len(more.returns) == 10 and more.returns[0] == pytest.approx(single.returns[0])
     with pytest.raises(ValueError, match="same-step"):
         evaluate_vector_env(gym.vector.SyncVectorEnv([DiffDriveNavEnv]), steer_to_goal, episodes=1)
+
+
+# ---- time to target ---------------------------------------------------------------------------
+from rlcourse.evaluation import time_to_target  # noqa: E402
+
+
+def test_time_to_target_is_the_first_evaluation_that_met_it_and_equal_meets_it():
+    result = time_to_target([10, 20, 30, 40], [1.0, 2.0, 3.0, 4.0], [-3.0, 0.0, -1.0, 2.0], 0.0, name="eval_return")
+    assert (result.time_s, result.env_steps) == (2.0, 20)
+    assert result.record_fields() == {"target": "eval_return >= 0", "time_to_target_s": 2.0, "env_steps_to_target": 20}
+    lower = time_to_target([10, 20], [1.0, 2.0], [0.5, 0.05], 0.05, higher_is_better=False, name="error_m")
+    assert lower.env_steps == 20 and lower.target == "error_m <= 0.05"
+    never = time_to_target([10], [1.0], [float("nan")], 0.0)
+    assert not never.reached and never.record_fields() == {"target": "score >= 0"}
+    assert "not reached in 1 evaluations" in str(never)
+    with pytest.raises(ValueError, match="one env-step count"):
+        time_to_target([1, 2], [1.0], [1.0], 0.0)
+
+
+def test_time_to_target_pools_a_rate_over_enough_episodes():
+    steps, seconds = [1, 2, 3, 4, 5], [10.0, 20.0, 30.0, 40.0, 50.0]
+    rates = [1.0, 0.5, float("nan"), 0.9, 1.0]  # a lucky first update of 2 episodes, one where none ended
+    counts = [2, 10, 0, 10, 20]
+    assert time_to_target(steps, seconds, rates, 0.9).env_steps == 1  # unpooled: two early episodes meet it
+    pooled = time_to_target(steps, seconds, rates, 0.9, counts=counts, min_count=10, name="training success")
+    # rows pooled: 1 has 2 episodes (NaN), 2: 0.5 over 10, 3: 0.5 (row 2, as row 3 has none), 4: 0.9, so step 4
+    assert pooled.env_steps == 4 and pooled.target == "training success (pooled over at least 10 episodes) >= 0.9"
+    # over at least 25: row 4 has only 22 episodes behind it (NaN), row 5 pools rows 4-5 (9 + 20 of 30 = 0.967)
+    assert time_to_target(steps, seconds, rates, 0.9, counts=counts, min_count=25).env_steps == 5
+    with pytest.raises(ValueError, match="one episode count per score"):
+        time_to_target(steps, seconds, rates, 0.9, counts=[1], min_count=1)
+    with pytest.raises(ValueError, match="min_count"):
+        time_to_target(steps, seconds, rates, 0.9, counts=counts, min_count=0)

@@ -20,6 +20,7 @@ def test_a_record_holds_metrics_versions_and_machine(tmp_path, monkeypatch):
     assert record["metrics"] == {"score": 3.5, "note": "ok"}
     assert {"python", "numpy", "torch", "mujoco", "gymnasium"} <= set(record["versions"])
     assert record["machine"]["cpus"] >= 1
+    assert len(record["machine"]["load_average_1_5_15_min"]) == 3  # how busy the machine was as the run ended
 
 
 def test_metrics_must_be_numbers_or_text(tmp_path, monkeypatch):
@@ -38,7 +39,7 @@ def test_table_gives_median_and_range_over_seeds(tmp_path, monkeypatch):
     records = read_results(tmp_path)
     assert [r["seed"] for r in records] == [0, 1, 2]
     table = results_table(records)
-    assert "| 01 | score: 3 (1 to 5) | 60 s | 2,000 (1,000 to 3,000) | 0 1 2 |" in table
+    assert "| 01 | score: 3 (1 to 5) | 60 s | 2,000 (1,000 to 3,000) | not measured | 0 1 2 |" in table
 
 
 def test_a_summary_per_lesson_holds_each_seeds_value_and_the_median(tmp_path, monkeypatch):
@@ -82,7 +83,7 @@ def test_a_quick_record_never_replaces_a_full_budget_one(tmp_path, monkeypatch):
     quick = rlcourse.record_result("00", env_steps=1, wall_time_s=1, seed=0, score=0)
     assert quick != full and quick.name == "00_seed0_quick.json"
     assert json.loads(full.read_text())["metrics"] == {"score": 900.0}
-    assert "| 00 | score: 900 | 60 s | 1,000 | 0 |" in results_table(read_results(tmp_path))
+    assert "| 00 | score: 900 | 60 s | 1,000 | not measured | 0 |" in results_table(read_results(tmp_path))
 
 
 def test_quick_records_never_go_into_the_benchmarks_results_folder(tmp_path, monkeypatch, capsys):
@@ -195,5 +196,33 @@ def test_the_headline_table_shows_each_lessons_numbers_against_its_target(tmp_pa
                                default_collisions=0.0, hard_success=0.87, not_a_headline=5)
     table = headline_table(read_results(tmp_path))
     assert ("| 03 | default level: goals reached, 500 unseen layouts | >= 97% after 10 min | 98.8% (98.8 to 99.6) "
-            "| 0 1 2 |") in table
+            "| not measured | 0 1 2 |") in table
     assert "not_a_headline" not in table and "| 03 | hard level: goals reached | >= 85% within 20 min | 87% |" in table
+
+
+def test_time_to_target_is_recorded_and_tabulated_over_seeds(tmp_path, monkeypatch):
+    from rlcourse.bench import headline_table, lesson_summaries
+
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    for seed, (seconds, steps) in enumerate([(300.0, 1_000_000), (500.0, 2_000_000), (None, None)]):
+        to_target = {} if seconds is None else dict(time_to_target_s=seconds, env_steps_to_target=steps)
+        rlcourse.record_result("01", env_steps=3_000_000, wall_time_s=1200, seed=seed, eval_return=1.0,
+                               target="eval_return >= 0", **to_target)
+    records = read_results(tmp_path)
+    assert records[0]["time_to_target_s"] == 300.0 and records[0]["env_steps_to_target"] == 1_000_000
+    assert "time_to_target_s" not in records[2] and records[2]["target"] == "eval_return >= 0"
+    expected = "400 s (300 to 500), 1,500,000 (1,000,000 to 2,000,000) env steps (2 of 3 seeds)"
+    assert f"eval_return >= 0: {expected}" in results_table(records)
+    assert f"| {expected} |" in headline_table(records)  # the table's target column already says what
+    summary = lesson_summaries(records)["01"]["time_to_target"]
+    assert summary["target"] == "eval_return >= 0" and summary["time_s"]["per_seed"] == {"0": 300.0, "1": 500.0,
+                                                                                          "2": None}
+
+
+def test_a_time_to_target_needs_its_target_and_both_numbers(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    with pytest.raises(ValueError, match="give both"):
+        rlcourse.record_result("01", env_steps=1, wall_time_s=1, seed=0, target="x >= 0", time_to_target_s=3.0)
+    with pytest.raises(ValueError, match="needs the target"):
+        rlcourse.record_result("01", env_steps=1, wall_time_s=1, seed=0, time_to_target_s=3.0, env_steps_to_target=9)

@@ -542,11 +542,7 @@ class ArmReachVectorEnv(BatchedVectorEnv):
         obs = self._observations()
         terminated = np.zeros(self.num_envs, dtype=bool)
 
-        if truncated.any():
-            ended = np.flatnonzero(truncated)
-            self._add_final(obs, info, truncated)
-            self._reset_envs(ended)
-            obs[ended] = self._observations(ended)
+        self._autoreset(obs, info, truncated)
         return self._convert(obs), self._convert(reward), self._convert(terminated), self._convert(truncated), info
 
     def _convert(self, array: np.ndarray):

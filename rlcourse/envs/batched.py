@@ -84,5 +84,19 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
         final_info.update({f"_{key}": ended.copy() for key in list(final_info)})
         info["final_info"], info["_final_info"] = final_info, ended.copy()
 
+    def _autoreset(self, obs: np.ndarray, info: dict[str, np.ndarray], ended: np.ndarray) -> np.ndarray:
+        """Same-step autoreset, the end of every step: the sub-envs whose episode ``ended`` start a new one.
+
+        Their last observations and infos go into ``info`` (:meth:`_add_final`), they are reset
+        (``self._reset_envs(ids)``), and their rows of ``obs`` (num_envs, D) become the new episodes'
+        first observations (``self._observations(ids)``), in place. Returns the ids reset (maybe none).
+        """
+        ids = np.flatnonzero(ended)
+        if ids.size:
+            self._add_final(obs, info, ended)
+            self._reset_envs(ids)
+            obs[ids] = self._observations(ids)
+        return ids
+
     def close(self, **kwargs):
         self.env.close()

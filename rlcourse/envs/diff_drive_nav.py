@@ -806,12 +806,17 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self._steps[ids] = 0
         self._stall.reset(self.env._xy(self._qpos[ids]), ids)
 
+    def _observations(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """(len(ids), D) observations of sub-envs ``ids`` at their current state."""
+        return self.env._observations(self._qpos[ids], self._qvel[ids], self._sensordata[ids], self._goals[ids],
+                                      self._stall.fraction()[ids])
+
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         self._check_reset_options(options)
         self._seed_generators(seed)
         self.layouts = [None] * self.num_envs
         self._reset_envs(np.arange(self.num_envs))
-        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals, self._stall.fraction())
+        obs = self._observations()
         self._goal_distance = obs[:, GOAL_DISTANCE].astype(np.float64)
         return obs, {"goal_distance": self._goal_distance.copy()}
 
@@ -829,19 +834,11 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self._steps += 1
         self._stall.update(self.env._xy(self._qpos))
 
-        obs = self.env._observations(self._qpos, self._qvel, self._sensordata, self._goals, self._stall.fraction())
+        obs = self._observations()
         reward, terminated, truncated, info = self.env._outcomes(obs, self._goal_distance, self._sensordata,
                                                                  self._steps)
         self._goal_distance = info["goal_distance"].copy()
         info["speed_limit"] = limit
-
-        mask = terminated | truncated
-        if mask.any():
-            ended = np.flatnonzero(mask)
-            self._add_final(obs, info, mask)
-            self._reset_envs(ended)
-            fresh = self.env._observations(self._qpos[ended], self._qvel[ended], self._sensordata[ended],
-                                           self._goals[ended], self._stall.fraction()[ended])
-            obs[ended] = fresh
-            self._goal_distance[ended] = fresh[:, GOAL_DISTANCE]
+        restarted = self._autoreset(obs, info, terminated | truncated)
+        self._goal_distance[restarted] = obs[restarted, GOAL_DISTANCE]
         return obs, reward, terminated, truncated, info
