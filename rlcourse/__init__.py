@@ -20,8 +20,14 @@ _route_mujoco_warnings()  # no MUJOCO_LOG.TXT in the learner's folder: MuJoCo's 
 import rlcourse.envs  # noqa: E402,F401  (registers rlcourse/... env ids)
 from rlcourse.budgets import budget, is_quick, seed_everything, training_seed  # noqa: E402
 from rlcourse.checkpoints import CheckpointError, atomic_write_bytes, load_checkpoint, save_checkpoint  # noqa: E402
-from rlcourse.evaluation import ActionSpaceError, EvaluationResult, evaluate, evaluate_vector_env  # noqa: E402
-from rlcourse.exercises import check, exercise  # noqa: E402
+from rlcourse.evaluation import (  # noqa: E402
+    ActionSpaceError,
+    EvaluationResult,
+    evaluate,
+    evaluate_vector_env,
+    time_to_target,
+)
+from rlcourse.exercises import check, exercise, report_functions_used  # noqa: E402
 from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
 from rlcourse.paths import runs_dir  # noqa: E402
 from rlcourse.progress import progress_bar  # noqa: E402

@@ -32,6 +32,7 @@ import dataclasses
 import functools
 import os
 import sys
+import types
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
@@ -53,15 +54,20 @@ def exercise(number: str, *, reference: Callable) -> Callable[[Callable], Callab
         def run(*args, **kwargs):
             nonlocal noted
             try:
-                return function(*args, **kwargs)
+                result = function(*args, **kwargs)
             except NotImplementedError:
+                run.reference_calls += 1
                 if not noted:
                     sys.stderr.flush()  # what was printed before the note shows before it
                     print(f"Exercise {number} `{function.__name__}` is not done yet: "
                           "using the reference so the lesson runs on", flush=True)
                     noted = True
                 return reference(*args, **kwargs)
+            run.learner_calls += 1
+            return result
 
+        run.learner_calls = 0  # calls the learner's code answered, in this kernel so far
+        run.reference_calls = 0  # calls that fell back to the reference (the stub raised NotImplementedError)
         run.exercise_number = number
         run.reference = reference
         run.learner_function = function
@@ -93,16 +99,29 @@ class CheckResult:
         return self.status == "passed"
 
 
-def check_against_reference(function: Callable, reference: Callable, cases: Iterable,
-                            *, number: str = "?", rtol: float = 1e-5, atol: float = 1e-6) -> CheckResult:
-    """Call ``function`` and ``reference`` on each case and compare their outputs.
+def check_against_reference(function: Callable, reference: Callable, cases: Iterable, *, number: str = "?",
+                            calls: int = 1, draws: int | None = None, constants: Iterable[str] = (),
+                            rtol: float = 1e-5, atol: float = 1e-6) -> CheckResult:
+    """Call ``function`` and ``reference`` on each case and compare what they return and what they change.
 
     Args:
         function: the learner's function (an undecorated one, or the decorated exercise).
         reference: the reference implementation.
-        cases: each a dict of keyword arguments, or a tuple of positional arguments. Every call
-            gets its own deep copy of the inputs, so a function that changes its inputs cannot
-            spoil the comparison.
+        cases: each a dict of keyword arguments, or a tuple of positional arguments. The learner
+            and the reference each get their own deep copy of a case (objects shared inside a case
+            stay shared in its copy), so a function that changes its inputs cannot spoil the
+            comparison. After the calls, the inputs' states are compared too (weights, optimiser
+            state, arrays, fields): an update is checked by its effect, and a function that must
+            not change its inputs fails if it does. Random generators are not compared.
+        calls: call the function this many times on the same copied inputs (an update step k
+            times); the last return value and the inputs afterwards are compared.
+        draws: a sampler: call it this many times on the same copied inputs (its generator
+            advances) and compare the distribution of its outputs, position by position
+            (frequencies of integer outputs; mean and spread of real ones), not the samples
+            themselves, so any correct sampler passes.
+        constants: names of tensor inputs that are constants in training (a 0/1 mask such as
+            ``terminated``, a target computed without gradient): the gradient check does not
+            differentiate by them, so a correct answer that treats them as constants passes.
         rtol, atol: tolerances for numbers, arrays and tensors (``np.allclose``).
     """
     learner = getattr(function, "learner_function", function)
@@ -110,36 +129,171 @@ def check_against_reference(function: Callable, reference: Callable, cases: Iter
     cases = list(cases)
     if not cases:
         raise ValueError("check needs at least one case")
+    if calls < 1 or (draws is not None and draws < 2):
+        raise ValueError(f"calls must be at least 1 and draws at least 2, got calls={calls}, draws={draws}")
+    repeats = draws or calls
     for index, case in enumerate(cases, start=1):
         args, kwargs = (case if isinstance(case, tuple) else ()), (case if isinstance(case, Mapping) else {})
-        expected = reference(*copy.deepcopy(args), **copy.deepcopy(kwargs))
+        shown = _describe_inputs(args, kwargs)
+        ref_args, ref_kwargs = copy.deepcopy((args, kwargs))
+        expected = [reference(*ref_args, **ref_kwargs) for _ in range(repeats)]
+        learner_args, learner_kwargs = copy.deepcopy((args, kwargs))
         try:
-            got = learner(*copy.deepcopy(args), **copy.deepcopy(kwargs))
+            got = [learner(*learner_args, **learner_kwargs) for _ in range(repeats)]
         except NotImplementedError:
             return CheckResult(number, name, "not done",
                                f"Exercise {number} `{name}`: not done yet (write the body where it says YOUR CODE HERE).")
         except Exception as error:
             return CheckResult(number, name, "failed",
-                               f"Exercise {number} `{name}`: case {index} ({_describe_inputs(args, kwargs)}) "
+                               f"Exercise {number} `{name}`: case {index} ({shown}) "
                                f"raised {type(error).__name__}: {error}")
-        difference = _difference(expected, got, rtol, atol)
-        if difference is not None:
+        after = "" if repeats == 1 else f" after {repeats} calls"
+        # what an update changed says more than the numbers it returns, so the inputs' states come first
+        changed = _input_state_difference((ref_args, ref_kwargs), (learner_args, learner_kwargs), rtol, atol)
+        if changed is not None:
             return CheckResult(number, name, "failed",
-                               f"Exercise {number} `{name}`: case {index} differs.\n"
-                               f"  inputs:   {_describe_inputs(args, kwargs)}\n"
-                               f"  expected: {_short(expected)}\n"
-                               f"  got:      {_short(got)}\n"
-                               f"  ({difference})")
-        problem = _gradient_difference(learner, reference, args, kwargs)
-        if problem is not None:
-            return CheckResult(number, name, "failed",
-                               f"Exercise {number} `{name}`: case {index} has the right value, but {problem}\n"
-                               f"  inputs:   {_describe_inputs(args, kwargs)}")
+                               f"Exercise {number} `{name}`: case {index}: {'after the call' if repeats == 1 else after[1:]}"
+                               f" its inputs are not as the reference leaves them.\n  inputs:   {shown}\n  ({changed})")
+        if draws:
+            difference = _distribution_difference(expected, got)
+            if difference is not None:
+                return CheckResult(number, name, "failed",
+                                   f"Exercise {number} `{name}`: case {index}: over {draws} draws its samples do not "
+                                   f"follow the reference's distribution.\n  inputs:   {shown}\n  ({difference})")
+        else:
+            difference = _difference(expected[-1], got[-1], rtol, atol)
+            if difference is not None:
+                return CheckResult(number, name, "failed",
+                                   f"Exercise {number} `{name}`: case {index} differs{after}.\n"
+                                   f"  inputs:   {shown}\n"
+                                   f"  expected: {_short(expected[-1])}\n"
+                                   f"  got:      {_short(got[-1])}\n"
+                                   f"  ({difference})")
+        if repeats == 1:
+            problem = _gradient_difference(learner, reference, args, kwargs, frozenset(constants))
+            if problem is not None:
+                return CheckResult(number, name, "failed",
+                                   f"Exercise {number} `{name}`: case {index} has the right value, but {problem}\n"
+                                   f"  inputs:   {shown}")
     return CheckResult(number, name, "passed", f"Exercise {number} `{name}`: passed ({len(cases)} cases).")
 
 
+# ---- what a function changed: the inputs' states after the calls ------------------------------
+def _input_state_difference(reference_inputs: tuple, learner_inputs: tuple, rtol: float, atol: float) -> str | None:
+    """None when every input ended in the same state for the learner as for the reference."""
+    (ref_args, ref_kwargs), (learner_args, learner_kwargs) = reference_inputs, learner_inputs
+    named = [(f"argument {i + 1}", r, g) for i, (r, g) in enumerate(zip(ref_args, learner_args))]
+    named += [(key, ref_kwargs[key], learner_kwargs[key]) for key in ref_kwargs]
+    for label, ref_value, learner_value in named:
+        reason = _state_walk(_state(ref_value), _state(learner_value), f"`{label}", rtol, atol)
+        if reason is not None:
+            return reason
+    return None
+
+
+class _Parts(dict):
+    """The parts of an input's state, keyed by how each is written after its owner (".actor", "[2]")."""
+
+
+def _state_walk(expected, got, path: str, rtol: float, atol: float) -> str | None:
+    if isinstance(expected, _Parts) and isinstance(got, _Parts):
+        for key in [*expected, *(k for k in got if k not in expected)]:
+            if key not in got or key not in expected:
+                return f"{path}{key}` is {'missing' if key not in got else 'extra'} afterwards"
+            if key == " length" and expected[key] != got[key]:
+                return f"{path}` holds {got[key]} items afterwards, the reference's {expected[key]}"
+            reason = _state_walk(expected[key], got[key], path + key, rtol, atol)
+            if reason is not None:
+                return reason
+        return None
+    reason = _difference(expected, got, rtol, atol)
+    return None if reason is None else f"{path}` afterwards: {reason}"
+
+
+def _state(value, seen: frozenset = frozenset()):
+    """What a function can change of ``value``, as nested :class:`_Parts` with arrays at the leaves (generators left out)."""
+    import torch
+
+    if id(value) in seen:
+        return "(seen above)"
+    seen = seen | {id(value)}
+    if isinstance(value, (torch.Generator, np.random.Generator, np.random.RandomState, types.FunctionType,
+                          types.MethodType, types.BuiltinFunctionType, functools.partial, type)):
+        return None
+    if isinstance(value, (torch.Tensor, np.ndarray, str, bytes, int, float, complex, bool, type(None), np.number)):
+        return value
+    if isinstance(value, torch.nn.Module):
+        return _Parts({f" parameter {k}": v for k, v in value.state_dict().items()})
+    if isinstance(value, torch.optim.Optimizer):
+        parts = _Parts({f" parameter {i} state": _state(value.state[p], seen) for i, p in
+                        enumerate(p for group in value.param_groups for p in group["params"]) if p in value.state})
+        parts.update({f" group {i} {k}": v for i, group in enumerate(value.param_groups)
+                      for k, v in group.items() if k != "params"})
+        return parts
+    if isinstance(value, Mapping):
+        return _Parts({f"[{k!r}]": _state(v, seen) for k, v in value.items()})
+    if hasattr(value, "_fields"):
+        return _Parts({f".{f}": _state(getattr(value, f), seen) for f in value._fields})
+    if isinstance(value, (list, tuple)):
+        return _Parts({" length": len(value)} | {f"[{i}]": _state(v, seen) for i, v in enumerate(value)})
+    if dataclasses.is_dataclass(value):
+        return _Parts({f".{f.name}": _state(getattr(value, f.name), seen) for f in dataclasses.fields(value)})
+    attributes = getattr(value, "__dict__", None)
+    if attributes is not None:
+        return _Parts({f".{k}": _state(v, seen) for k, v in attributes.items()})
+    return None
+
+
+# ---- samplers: the same distribution, not the same samples ----------------------------------
+def _distribution_difference(expected: list, got: list) -> str | None:
+    """None when the draws in ``got`` follow the distribution of those in ``expected``, position by position."""
+    reference_draws = np.stack([np.asarray(_to_numpy(e)) for e in expected])
+    try:
+        learner_draws = np.stack([np.asarray(_to_numpy(g)) for g in got])
+    except (TypeError, ValueError):
+        return "its outputs are not arrays of one shape"
+    if _kind(expected[0]) != _kind(got[0]):
+        return f"expected a {_kind(expected[0])}, got {_kind(got[0])}"
+    if reference_draws.shape != learner_draws.shape:
+        return f"shape {learner_draws.shape[1:]} instead of {reference_draws.shape[1:]}"
+    draws = len(reference_draws)
+    ref_flat = reference_draws.reshape(draws, -1)
+    learner_flat = learner_draws.reshape(draws, -1)
+    shape = reference_draws.shape[1:]
+    if np.issubdtype(reference_draws.dtype, np.integer) or reference_draws.dtype == bool:
+        for value in np.union1d(ref_flat, learner_flat):
+            p_ref, p_got = (ref_flat == value).mean(axis=0), (learner_flat == value).mean(axis=0)
+            pooled = (p_ref + p_got) / 2
+            limit = 5 * np.sqrt(2 * pooled * (1 - pooled) / draws) + 2 / draws
+            bad = np.abs(p_ref - p_got) > limit
+            if bad.any():
+                position = int(np.argmax(bad))
+                return (f"value {value} comes {p_got[position]:.1%} of the time {_position(position, shape)}, "
+                        f"the reference's {p_ref[position]:.1%}")
+        return None
+    mean_ref, mean_got = ref_flat.mean(axis=0), learner_flat.mean(axis=0)
+    std_ref, std_got = ref_flat.std(axis=0), learner_flat.std(axis=0)
+    mean_bad = np.abs(mean_ref - mean_got) > 5 * np.sqrt((std_ref**2 + std_got**2) / draws) + 1e-9
+    std_bad = np.abs(std_ref - std_got) > 5 * np.sqrt((std_ref**2 + std_got**2) / (2 * draws)) + 1e-9
+    for bad, what, ref_stat, got_stat in ((mean_bad, "mean", mean_ref, mean_got), (std_bad, "spread", std_ref, std_got)):
+        if bad.any():
+            position = int(np.argmax(bad))
+            return (f"the {what} of its samples {_position(position, shape)} is {got_stat[position]:.4g}, "
+                    f"the reference's {ref_stat[position]:.4g}")
+    return None
+
+
+def _position(flat_index: int, shape: tuple) -> str:
+    """'at position (1, 2)' for a flat index into an array of ``shape`` ('at index 3' in 1-D)."""
+    if len(shape) == 0:
+        return "(a single value)"
+    index = np.unravel_index(flat_index, shape)
+    return f"at index {index[0]}" if len(shape) == 1 else f"at position {tuple(int(i) for i in index)}"
+
+
 # ---- gradients: a loss must be the same function, not only the same number -------------------
-def _gradient_difference(learner: Callable, reference: Callable, args: tuple, kwargs: Mapping) -> str | None:
+def _gradient_difference(learner: Callable, reference: Callable, args: tuple, kwargs: Mapping,
+                         constants: frozenset = frozenset()) -> str | None:
     """None when ``learner`` passes gradients to the case's tensors and modules as ``reference`` does.
 
     Both are called again on copies of the inputs whose floating-point tensors require gradients
@@ -152,12 +306,12 @@ def _gradient_difference(learner: Callable, reference: Callable, args: tuple, kw
         return None
     if not any(_differentiable(v, torch) for v in (*args, *kwargs.values())):
         return None
-    ref_args, ref_kwargs, ref_leaves = _with_gradients(args, kwargs, torch)
+    ref_args, ref_kwargs, ref_leaves = _with_gradients(args, kwargs, torch, constants)
     try:
         ref_out = reference(*ref_args, **ref_kwargs)
     except Exception:
         return None  # not a function of differentiable inputs: its values were checked above
-    learner_args, learner_kwargs, learner_leaves = _with_gradients(args, kwargs, torch)
+    learner_args, learner_kwargs, learner_leaves = _with_gradients(args, kwargs, torch, constants)
     ref_tensors = _output_tensors(ref_out, torch)
     try:
         learner_out = learner(*learner_args, **learner_kwargs)
@@ -197,12 +351,14 @@ def _differentiable(value, torch) -> bool:
     return isinstance(value, torch.nn.Module) or (isinstance(value, torch.Tensor) and value.is_floating_point())
 
 
-def _with_gradients(args: tuple, kwargs: Mapping, torch):
-    """Copies of the inputs, floating tensors requiring gradients, and {name: leaf tensor} to differentiate by."""
+def _with_gradients(args: tuple, kwargs: Mapping, torch, constants: frozenset = frozenset()):
+    """Copies of the inputs, floating tensors requiring gradients (but ``constants``), and {name: leaf} to differentiate by."""
     leaves: dict[str, object] = {}
 
     def prepare(value, name: str):
         value = copy.deepcopy(value)
+        if name in constants:
+            return value
         if isinstance(value, torch.nn.Module):
             for parameter_name, parameter in value.named_parameters():
                 if parameter.requires_grad:
@@ -263,32 +419,25 @@ def _to_numpy(value):
 
 
 def _difference(expected, got, rtol: float, atol: float) -> str | None:
-    """None when ``got`` matches ``expected``; otherwise a short reason."""
+    """None when ``got`` matches ``expected``; otherwise a short reason that says where."""
+    if _is_array(expected) and not _is_array(got) and getattr(expected, "ndim", 0) > 0:
+        return f"expected a {_kind(expected)}, got {_kind(got)}"
+    if _is_array(expected) and _is_array(got) and getattr(expected, "ndim", 0) > 0 and _kind(expected) != _kind(got):
+        return f"expected a {_kind(expected)}, got a {_kind(got)}"
     expected, got = _to_numpy(expected), _to_numpy(got)
-    if dataclasses.is_dataclass(expected) and not isinstance(expected, type):
+    if hasattr(expected, "_fields") or (dataclasses.is_dataclass(expected) and not isinstance(expected, type)):
         if type(got) is not type(expected):
             return f"expected a {type(expected).__name__}, got {type(got).__name__}"
-        for field in dataclasses.fields(expected):
-            reason = _difference(getattr(expected, field.name), getattr(got, field.name), rtol, atol)
+        names = expected._fields if hasattr(expected, "_fields") else [f.name for f in dataclasses.fields(expected)]
+        for field_name in names:
+            reason = _difference(getattr(expected, field_name), getattr(got, field_name), rtol, atol)
             if reason:
-                return f"field {field.name!r}: {reason}"
+                return f"field {field_name!r}: {reason}"
         return None
     if isinstance(expected, Mapping):
-        if not isinstance(got, Mapping) or set(got) != set(expected):
-            return f"expected a dict with keys {sorted(expected)}, got {type(got).__name__}"
-        for key in expected:
-            reason = _difference(expected[key], got[key], rtol, atol)
-            if reason:
-                return f"key {key!r}: {reason}"
-        return None
+        return _mapping_difference(expected, got, rtol, atol)
     if isinstance(expected, (tuple, list)) and not _is_numeric_sequence(expected):
-        if not isinstance(got, (tuple, list)) or len(got) != len(expected):
-            return f"expected a sequence of {len(expected)} items, got {type(got).__name__}"
-        for i, (e, g) in enumerate(zip(expected, got)):
-            reason = _difference(e, g, rtol, atol)
-            if reason:
-                return f"item {i}: {reason}"
-        return None
+        return _sequence_difference(expected, got, rtol, atol)
     if isinstance(expected, (np.ndarray, int, float, np.number, list, tuple)) and not isinstance(expected, bool):
         try:
             e = np.asarray(expected, dtype=float)
@@ -297,11 +446,60 @@ def _difference(expected, got, rtol: float, atol: float) -> str | None:
             return f"expected numbers, got {type(got).__name__}"
         if e.shape != g.shape:
             return f"shape {g.shape} instead of {e.shape}"
+        if isinstance(expected, np.ndarray) and expected.ndim > 0 and isinstance(got, np.ndarray) \
+                and got.dtype != expected.dtype:
+            return f"dtype {got.dtype} instead of {expected.dtype}"
         if not np.allclose(e, g, rtol=rtol, atol=atol, equal_nan=True):
             worst = int(np.argmax(np.abs(e - g))) if e.size else 0
-            return f"largest difference {np.max(np.abs(e - g)):.3g} at flat index {worst}"
+            where = _position(worst, e.shape)
+            return (f"largest difference {np.max(np.abs(e - g)):.3g} {where}: expected "
+                    f"{e.flat[worst]:.6g}, got {g.flat[worst]:.6g}") if e.ndim else f"difference {abs(e - g):.3g}"
         return None
-    return None if expected == got else "values differ"
+    if expected is None and got is not None:
+        return f"expected None, got {_short(got, 60)}"
+    try:
+        same = expected == got
+        return None if bool(same) else "values differ"
+    except Exception:  # objects whose == is not a yes or no (arrays inside): compare what they hold
+        return None if _short(expected) == _short(got) else "values differ"
+
+
+def _mapping_difference(expected: Mapping, got, rtol: float, atol: float) -> str | None:
+    if not isinstance(got, Mapping):
+        return f"expected a dict with keys {sorted(map(str, expected))}, got {type(got).__name__}"
+    missing, extra = [k for k in expected if k not in got], [k for k in got if k not in expected]
+    if missing or extra:
+        return ", ".join(part for part in (f"missing keys {missing}" if missing else "",
+                                           f"extra keys {extra}" if extra else "") if part)
+    for key in expected:
+        reason = _difference(expected[key], got[key], rtol, atol)
+        if reason:
+            return f"key {key!r}: {reason}"
+    return None
+
+
+def _sequence_difference(expected: tuple | list, got, rtol: float, atol: float) -> str | None:
+    if not isinstance(got, (tuple, list)):
+        return f"expected a {type(expected).__name__} of {len(expected)} items, got {type(got).__name__}"
+    if len(got) != len(expected):
+        return f"a {type(got).__name__} of {len(got)} items instead of {len(expected)}"
+    for i, (e, g) in enumerate(zip(expected, got)):
+        reason = _difference(e, g, rtol, atol)
+        if reason:
+            return f"item {i}: {reason}"
+    return None
+
+
+def _is_array(value) -> bool:
+    return isinstance(value, np.ndarray) or type(value).__name__ == "Tensor"
+
+
+def _kind(value) -> str:
+    if type(value).__name__ == "Tensor":
+        return f"torch tensor ({str(value.dtype).replace('torch.', '')})"
+    if isinstance(value, np.ndarray):
+        return f"numpy array ({value.dtype})"
+    return type(value).__name__
 
 
 def _is_numeric_sequence(value) -> bool:
@@ -309,6 +507,11 @@ def _is_numeric_sequence(value) -> bool:
 
 
 def _short(value, limit: int = 160) -> str:
+    seed = _generator_seed(value)
+    if seed is not None:
+        return seed
+    if type(value).__module__.startswith("torch.optim"):
+        return f"{type(value).__name__}(lr={value.param_groups[0].get('lr')})"
     value = _to_numpy(value)
     if isinstance(value, np.ndarray):
         with np.printoptions(precision=4, threshold=12, edgeitems=3):
@@ -319,6 +522,74 @@ def _short(value, limit: int = 160) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def _generator_seed(value) -> str | None:
+    """A random generator shown by its seed (``torch.Generator(seed=3)``), not its address; None for other values."""
+    if type(value).__name__ == "Generator" and hasattr(value, "initial_seed"):
+        return f"torch.Generator(seed={value.initial_seed()})"
+    if isinstance(value, np.random.Generator):
+        entropy = getattr(getattr(value.bit_generator, "seed_seq", None), "entropy", None)
+        return f"np.random.default_rng({entropy})" if entropy is not None else "np.random.Generator(...)"
+    return None
+
+
 def _describe_inputs(args: tuple, kwargs: Mapping) -> str:
     parts = [_short(a, 60) for a in args] + [f"{k}={_short(v, 60)}" for k, v in kwargs.items()]
     return ", ".join(parts)
+
+
+# ---- after training: whose code ran ---------------------------------------------------------
+def functions_used(functions) -> list[dict[str, str]]:
+    """For each field of a trainer's functions dataclass (``PGFunctions``, ``DDPGFunctions``, ...), whose code it is.
+
+    Returns one row per field: ``piece`` (the field), ``exercise`` (its number and name, or "")
+    and ``ran``: the learner's code with the number of calls it answered, the reference because
+    the exercise is not done yet, the course's reference (the field's default), or a function of
+    the learner's own that is not an exercise. Calls are counted since the exercise's cell ran.
+    """
+    if not (dataclasses.is_dataclass(functions) and not isinstance(functions, type)):
+        raise TypeError(f"expected the functions a trainer ran with (for example pg.PGFunctions(...)), "
+                        f"got {type(functions).__name__}")
+    rows = []
+    for field in dataclasses.fields(functions):
+        value = getattr(functions, field.name)
+        number = getattr(value, "exercise_number", None)
+        if number is not None:
+            learner_calls, reference_calls = value.learner_calls, value.reference_calls
+            if learner_calls and not reference_calls:
+                ran = f"your code ({_calls(learner_calls)})"
+            elif reference_calls and not learner_calls:
+                ran = f"the reference: your exercise is not done yet ({_calls(reference_calls)})"
+            elif learner_calls:
+                ran = f"your code ({_calls(learner_calls)}) and the reference ({_calls(reference_calls)}, not done then)"
+            else:
+                ran = "not called yet"
+            exercise_name = f"{number} `{value.learner_function.__name__}`"
+        else:
+            exercise_name = ""
+            ran = ("the course's reference" if value is field.default
+                   else f"your own `{getattr(value, '__name__', type(value).__name__)}` (not an exercise, not checked)")
+        rows.append({"piece": field.name, "exercise": exercise_name, "ran": ran})
+    return rows
+
+
+def _calls(count: int) -> str:
+    return f"{count:,} call" + ("" if count == 1 else "s")
+
+
+def report_functions_used(functions) -> list[dict[str, str]]:
+    """Show, after training, which pieces of ``functions`` were the learner's code (a Markdown table in a notebook)."""
+    rows = functions_used(functions)
+    title = f"**Whose code the training ran** ({type(functions).__name__}):"
+    lines = [title, "", "| piece | exercise | ran |", "| --- | --- | --- |"]
+    lines += [f"| `{row['piece']}` | {row['exercise'] or '-'} | {row['ran']} |" for row in rows]
+    text = "\n".join(lines)
+    try:
+        from IPython import get_ipython
+        from IPython.display import Markdown, display
+    except ImportError:
+        get_ipython = None
+    if get_ipython is not None and get_ipython() is not None:
+        display(Markdown(text))
+    else:
+        print(text)
+    return rows

@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         def on_evaluation(history: ddpg.History, agent: ddpg.Agent) -> None:
             result = history.evaluations[-1]
             checkpoint = history.checkpoints[-1]
-            keep_if_best(result.mean_return, result.std_return, history.eval_steps[-1],
+            keep_if_best(result.mean_return, result.std_return, history.env_steps[-1],
                          lambda: atomic_write_bytes(expert_path, Path(checkpoint).read_bytes()))
 
         ddpg.train(make_env, config, seed=args.seed, max_seconds=args.minutes * 60, callback=on_evaluation,

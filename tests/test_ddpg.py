@@ -133,13 +133,13 @@ def test_a_delayed_step_moves_only_the_critics_and_a_full_step_moves_everything(
     config = DDPGConfig()
     agent, actor_optimizer, critic_optimizer, batch = make_update_setup(config)
     before = {name: flat(getattr(agent, name)) for name in ("actor", "critics", "actor_target", "critic_targets")}
-    stats = update(agent, actor_optimizer, critic_optimizer, batch, config, update_actor=False)
+    stats = update(agent, actor_optimizer, critic_optimizer, batch, config, update_number=1)  # delay 2: no actor step
     assert set(stats) == {"critic_loss", "q"}
     assert not torch.equal(flat(agent.critics), before["critics"])
     for name in ("actor", "actor_target", "critic_targets"):
         assert torch.equal(flat(getattr(agent, name)), before[name])
     critics_now = flat(agent.critics)
-    stats = update(agent, actor_optimizer, critic_optimizer, batch, config, update_actor=True)
+    stats = update(agent, actor_optimizer, critic_optimizer, batch, config, update_number=2)
     assert "actor_loss" in stats
     assert not torch.equal(flat(agent.actor), before["actor"])
     # targets moved a tau-step toward the networks
@@ -153,7 +153,7 @@ def test_plain_ddpg_has_one_critic_and_no_fixes():
     assert (config.clipped_double_q, config.policy_delay, config.target_policy_noise) == (False, 1, 0.0)
     agent, actor_optimizer, critic_optimizer, batch = make_update_setup(config)
     assert len(agent.critics) == 1
-    assert "actor_loss" in update(agent, actor_optimizer, critic_optimizer, batch, config, update_actor=True)
+    assert "actor_loss" in update(agent, actor_optimizer, critic_optimizer, batch, config, update_number=1)
 
 
 def test_actor_acts_in_the_env_bounds():
@@ -174,8 +174,8 @@ def test_a_tiny_training_run_checkpoints_every_evaluation_and_restores_the_best(
     evaluations = []
     agent, history = train(lambda: QuadrotorHoverEnv(max_episode_steps=100), TINY, seed=0, max_env_steps=600,
                            evaluate_fn=evaluate_hover, checkpoint_dir=tmp_path,
-                           callback=lambda h, agent: evaluations.append(len(h.eval_steps)), progress=False)
-    assert history.eval_steps == [300, 600] and evaluations == [1, 2]
+                           callback=lambda h, agent: evaluations.append(len(h.env_steps)), progress=False)
+    assert history.env_steps == [300, 600] and evaluations == [1, 2]
     assert history.updates == 400 and sum(history.episode_lengths) <= 600
     assert [p.split("/")[-1] for p in history.checkpoints] == ["actor_00000300.pt", "actor_00000600.pt"]
     assert all(hasattr(e, "crashes") for e in history.evaluations)
@@ -185,14 +185,14 @@ def test_a_tiny_training_run_checkpoints_every_evaluation_and_restores_the_best(
     np.testing.assert_array_equal(best.policy(observation), agent.policy(observation))
     np.testing.assert_array_equal(best.action_low.numpy(), -np.ones(4))
     # the input statistics are saved with the actor: those of the best evaluation's step came back
-    assert bool(best.normalizes) and best.obs_rms.count.item() == history.eval_steps[history.best_index]
+    assert bool(best.normalizes) and best.obs_rms.count.item() == history.env_steps[history.best_index]
 
 
 def test_training_on_an_env_instance_with_a_time_budget(tmp_path):
     env = QuadrotorHoverEnv(max_episode_steps=50)
     agent, history = train(env, DDPGConfig.plain(**{**TINY.__dict__, "clipped_double_q": True}), seed=1,
                            max_env_steps=400, max_seconds=60, checkpoint_dir=tmp_path, progress=False)
-    assert history.eval_steps[-1] == 400 and len(history.checkpoints) == 2
+    assert history.env_steps[-1] == 400 and len(history.checkpoints) == 2
     assert len(agent.critics) == 2
 
 
@@ -250,3 +250,29 @@ def test_a_shared_command_actor_moves_all_motors_together_within_the_offset(tmp_
     torch.testing.assert_close(actions.mean(dim=1), torch.full((6,), float(np.tanh(0.5))), atol=0.01, rtol=0)
     assert save_actor(actor, tmp_path / "shared.pt") == tmp_path / "shared.pt"
     np.testing.assert_array_equal(load_actor(tmp_path / "shared.pt").policy(np.ones(3)), actor.policy(np.ones(3)))
+
+
+def test_train_calls_a_learners_own_update_with_the_update_number(tmp_path):
+    seen = []
+
+    def my_update(agent, actor_optimizer, critic_optimizer, batch, config, update_number, generator):
+        seen.append((update_number, len(batch.observations), isinstance(generator, torch.Generator)))
+        return update(agent, actor_optimizer, critic_optimizer, batch, config, update_number, generator)
+
+    _, history = train(lambda: QuadrotorHoverEnv(max_episode_steps=100), TINY, seed=0, max_env_steps=260,
+                       checkpoint_dir=tmp_path, progress=False, functions=DDPGFunctions(update=my_update))
+    assert [n for n, _, _ in seen] == list(range(1, 61)) and history.updates == 60
+    assert all(size == TINY.batch_size and has_generator for _, size, has_generator in seen)
+    assert DDPGFunctions(update=my_update).update_step() is my_update
+    assert DDPGFunctions().update_step().keywords["functions"] == DDPGFunctions()  # the reference runs on the pieces
+
+
+@pytest.mark.parametrize("returned", [None, 1.5, {"q": 0.0}, {"critic_loss": 1.0, "q": 0.0, "loss": 2.0}])
+def test_an_update_that_returns_no_stats_is_a_clear_error(tmp_path, returned):
+    with pytest.raises(TypeError, match="'critic_loss'"):
+        train(lambda: QuadrotorHoverEnv(max_episode_steps=100), TINY, seed=0, max_env_steps=210, checkpoint_dir=tmp_path,
+              progress=False, functions=DDPGFunctions(update=lambda *args: returned))
+
+
+def test_a_memory_shows_its_capacity_and_how_much_it_holds():
+    assert repr(filled_memory(7, capacity=10)) == "ReplayMemory(capacity=10, 7 stored, observation_size=3, action_size=2)"

@@ -217,3 +217,203 @@ def test_strict_mode_raises_under_the_tests(monkeypatch):
     monkeypatch.setenv("RLCOURSE_STRICT_CHECKS", "all")
     with pytest.raises(AssertionError, match="not done"):
         rlcourse.check(unfinished, PG_CASES)
+
+
+# ---- updates are checked by their effect; samplers by their distribution ---------------------
+def _model_and_optimizer(seed: int = 0):
+    torch.manual_seed(seed)
+    model = torch.nn.Linear(3, 2)
+    return dict(model=model, optimizer=torch.optim.Adam(model.parameters(), lr=0.1),
+                inputs=torch.randn(5, 3, generator=torch.Generator().manual_seed(seed)))
+
+
+def _update(model, optimizer, inputs):
+    optimizer.zero_grad()
+    loss = model(inputs).pow(2).mean()
+    loss.backward()
+    optimizer.step()
+    return loss.item()
+
+
+def test_an_update_is_checked_by_the_weights_after_k_calls():
+    assert check_against_reference(_update, _update, [_model_and_optimizer()], calls=3).passed
+
+    def forgets_zero_grad(model, optimizer, inputs):
+        loss = model(inputs).pow(2).mean()
+        loss.backward()
+        optimizer.step()
+        return 0.0  # even a "right" return value cannot hide the weights
+
+    def steps_before_backward(model, optimizer, inputs):
+        optimizer.zero_grad()
+        loss = model(inputs).pow(2).mean()
+        optimizer.step()
+        loss.backward()
+        return loss.item()
+
+    for wrong in (forgets_zero_grad, steps_before_backward):
+        result = check_against_reference(wrong, _update, [_model_and_optimizer()], calls=3)
+        assert result.status == "failed", wrong.__name__
+        assert "after 3 calls" in result.message
+
+
+def test_the_state_message_names_the_input_and_the_parameter():
+    def returns_right_but_steps_twice(model, optimizer, inputs):
+        loss = _update(model, optimizer, inputs)
+        optimizer.step()
+        return loss
+
+    result = check_against_reference(returns_right_but_steps_twice, _update, [_model_and_optimizer()], calls=1)
+    assert result.status == "failed"
+    assert "`model parameter weight` afterwards" in result.message
+
+
+def test_a_function_that_changes_an_input_it_should_leave_alone_fails():
+    def appends_twice(memory, item):
+        memory.append(item)
+        memory.append(item)
+
+    def appends(memory, item):
+        memory.append(item)
+
+    result = check_against_reference(appends_twice, appends, [([1.0], 2.0)])
+    assert result.status == "failed" and "`argument 1` holds 3 items afterwards, the reference's 2" in result.message
+
+
+def test_objects_inside_a_case_stay_shared_in_its_copy():
+    shared = torch.nn.Linear(2, 1)
+
+    def same_object(a, b):
+        return a is b
+
+    assert check_against_reference(same_object, lambda a, b: True, [dict(a=shared, b=shared)]).passed
+
+
+def _categorical(logits, generator):
+    uniform = torch.rand(logits.shape[0], 1, generator=generator)
+    return (torch.softmax(logits, dim=-1).cumsum(dim=-1) < uniform).sum(dim=-1)
+
+
+SAMPLER_CASE = dict(logits=torch.tensor([[0.0, 1.0], [2.0, -1.0], [0.0, 0.0], [1.0, 1.5]]),
+                    generator=torch.Generator().manual_seed(3))
+
+
+def test_a_correct_sampler_that_draws_differently_passes_by_its_distribution():
+    def multinomial(logits, generator):
+        return torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=generator).squeeze(-1)
+
+    assert check_against_reference(multinomial, _categorical, [SAMPLER_CASE], draws=2000).passed
+
+
+@pytest.mark.parametrize("wrong", ["softmax over the batch", "argmax", "uniform"])
+def test_a_sampler_with_the_wrong_distribution_fails(wrong):
+    def sampler(logits, generator):
+        if wrong == "softmax over the batch":
+            probabilities = torch.softmax(logits, dim=0)
+            return torch.multinomial(probabilities / probabilities.sum(-1, keepdim=True), 1, generator=generator)[:, 0]
+        if wrong == "argmax":
+            return logits.argmax(dim=-1)
+        return torch.randint(0, 2, (logits.shape[0],), generator=generator)
+
+    result = check_against_reference(sampler, _categorical, [SAMPLER_CASE], draws=2000)
+    assert result.status == "failed" and "of the time at index" in result.message
+
+
+def test_a_sampler_of_reals_is_checked_by_mean_and_spread():
+    def gaussian(mean, generator):
+        return mean + torch.randn(mean.shape, generator=generator)
+
+    case = dict(mean=torch.tensor([[0.0, 1.0], [2.0, 3.0]]), generator=torch.Generator().manual_seed(0))
+    assert check_against_reference(lambda mean, generator: mean + torch.randn(mean.shape, generator=generator),
+                                   gaussian, [case], draws=2000).passed
+    wide = check_against_reference(lambda mean, generator: mean + 2 * torch.randn(mean.shape, generator=generator),
+                                   gaussian, [case], draws=2000)
+    assert wide.status == "failed" and "spread" in wide.message and "at position (0, 0)" in wide.message
+
+
+# ---- messages a learner can act on -----------------------------------------------------------
+def test_positions_are_given_as_row_and_column():
+    result = check_against_reference(lambda: np.eye(3), lambda: np.ones((3, 3)), [()])
+    assert "at position (0, 1): expected 1, got 0" in result.message
+
+
+def test_a_plain_tuple_where_a_named_one_is_expected_fails_and_fields_are_named():
+    from collections import namedtuple
+
+    Batch = namedtuple("Batch", "observations actions")
+    plain = check_against_reference(lambda: (np.ones(2), np.zeros(2)), lambda: Batch(np.ones(2), np.zeros(2)), [()])
+    assert plain.status == "failed" and "expected a Batch, got tuple" in plain.message
+    off = check_against_reference(lambda: Batch(np.ones(2), np.ones(2)), lambda: Batch(np.ones(2), np.zeros(2)), [()])
+    assert "field 'actions'" in off.message
+
+
+def test_dtypes_and_array_kinds_are_compared():
+    float64 = check_against_reference(lambda: np.ones(3), lambda: np.ones(3, dtype=np.float32), [()])
+    assert float64.status == "failed" and "float64" in float64.message and "float32" in float64.message
+    numpy_for_torch = check_against_reference(lambda: np.ones(3, np.float32), lambda: torch.ones(3), [()])
+    assert numpy_for_torch.status == "failed" and "expected a torch tensor" in numpy_for_torch.message
+
+
+def test_missing_and_extra_keys_are_named():
+    result = check_against_reference(lambda: {"loss": 1.0, "kl": 0.1}, lambda: {"loss": 1.0, "clip_fraction": 0.0}, [()])
+    assert "missing keys ['clip_fraction']" in result.message and "extra keys ['kl']" in result.message
+
+
+def test_a_generator_input_is_shown_by_its_seed():
+    result = check_against_reference(lambda rng, g: 1.0, lambda rng, g: 2.0,
+                                     [(np.random.default_rng(7), torch.Generator().manual_seed(5))])
+    assert "np.random.default_rng(7)" in result.message and "torch.Generator(seed=5)" in result.message
+
+
+# ---- after training: whose code ran ---------------------------------------------------------
+def test_functions_used_says_whose_code_each_piece_was(capsys):
+    from collections.abc import Callable
+    from dataclasses import dataclass, field
+
+    @rlcourse.exercise("9.7", reference=discounted_return)
+    def done(rewards, gamma):
+        return float(sum(r * gamma**t for t, r in enumerate(rewards)))
+
+    @rlcourse.exercise("9.6", reference=discounted_return)
+    def not_done(rewards, gamma):
+        raise NotImplementedError
+
+    @dataclass
+    class Functions:
+        first: Callable = discounted_return
+        second: Callable = discounted_return
+        third: Callable = discounted_return
+        fourth: Callable = discounted_return
+        fifth: Callable = field(default=discounted_return)
+
+    done([1.0], 0.5)
+    done([1.0], 0.5)
+    not_done([1.0], 0.5)
+    capsys.readouterr()
+    rows = rlcourse.report_functions_used(Functions(first=done, second=not_done, fourth=len))
+    ran = {row["piece"]: row["ran"] for row in rows}
+    assert ran["first"] == "your code (2 calls)"
+    assert ran["second"] == "the reference: your exercise is not done yet (1 call)"
+    assert ran["third"] == "the course's reference"
+    assert "your own `len`" in ran["fourth"]
+    assert rows[0]["exercise"] == "9.7 `done`"
+    assert "| `first` | 9.7 `done` | your code (2 calls) |" in capsys.readouterr().out
+    with pytest.raises(TypeError, match="PGFunctions"):
+        rlcourse.report_functions_used([done])
+
+
+def test_inputs_named_constants_are_not_differentiated():
+    def target(rewards, next_q, terminated, gamma):
+        return rewards + gamma * (1 - terminated) * next_q
+
+    def target_where(rewards, next_q, terminated, gamma):  # the same function of rewards and next_q, not of the mask
+        return torch.where(terminated > 0.5, rewards, rewards + gamma * next_q)
+
+    case = dict(rewards=torch.tensor([1.0, 0.5]), next_q=torch.tensor([2.0, 3.0]), terminated=torch.tensor([0.0, 1.0]),
+                gamma=0.9)
+    assert "no gradient reaches `terminated`" in check_against_reference(target_where, target, [case]).message
+    assert check_against_reference(target_where, target, [case], constants=("terminated",)).passed
+    detached = check_against_reference(lambda rewards, next_q, terminated, gamma:
+                                       target(rewards, next_q.detach(), terminated, gamma),
+                                       target, [case], constants=("terminated",))
+    assert detached.status == "failed" and "`next_q`" in detached.message

@@ -191,6 +191,83 @@ def test_run_dagger_uses_the_learners_functions():
     assert calls == {"collect": 1 + 2, "sample": 3 * 7, "update": 3 * 7, "aggregate": 2}
 
 
+def test_run_dagger_runs_every_iteration_through_the_learners_loop():
+    env = gym.make("InvertedPendulum-v5")
+    seen = []
+
+    def recording(policy, optimizer, buffer, env, expert, rng, config, functions, roll_out=True):
+        before = len(buffer)
+        result = imitation.dagger_iteration(policy, optimizer, buffer, env, expert, rng, config, functions, roll_out)
+        seen.append((roll_out, len(buffer) - before, result.env_steps))
+        return result
+
+    config = imitation.ImitationConfig(expert_steps=100, train_steps_per_iteration=5, dagger_iterations=2,
+                                       dagger_steps=50, episode_length=100, eval_episodes=1)
+    functions = imitation.ImitationFunctions(dagger_iteration=recording)
+    _, history = imitation.run_dagger(env, pendulum_expert, config, seed=0, functions=functions, progress=False)
+    assert [roll_out for roll_out, _, _ in seen] == [False, True, True]  # iteration 0 is behaviour cloning
+    assert seen[0][1:] == (0, 0) and all(added == steps >= 50 for _, added, steps in seen[1:])
+    assert history.env_steps == [100, 100 + seen[1][2], 100 + seen[1][2] + seen[2][2]]
+    _, bc_only = imitation.run_dagger(env, pendulum_expert, config, seed=0, dagger=False, functions=functions,
+                                      progress=False)
+    assert [roll_out for roll_out, _, _ in seen[3:]] == [False] and bc_only.final_loss == history.final_loss[:1]
+
+
+def test_a_dagger_iteration_rolls_out_the_learner_then_trains_on_the_whole_buffer():
+    env = gym.make("InvertedPendulum-v5")
+    expert_data = imitation.collect_trajectories(env, pendulum_expert, 60, 60, seed=0)
+    buffer = imitation.ReplayBuffer()
+    buffer.add(np.concatenate([t.observations for t in expert_data]), np.concatenate([t.actions for t in expert_data]))
+    torch.manual_seed(0)
+    policy = imitation.MLPPolicy(4, 1)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    config = imitation.ImitationConfig(train_steps_per_iteration=3, batch_size=8, dagger_steps=30, episode_length=20)
+    rng, twin = np.random.default_rng(5), np.random.default_rng(5)
+    weights = [p.detach().clone() for p in policy.parameters()]
+    result = imitation.dagger_iteration(policy, optimizer, buffer, env, pendulum_expert, rng, config,
+                                        imitation.ImitationFunctions())
+    assert isinstance(result, imitation.IterationResult) and result.env_steps >= 30 and np.isfinite(result.loss)
+    assert len(buffer) == 60 + result.env_steps  # aggregated: the expert data stays
+    start, _ = gym.make("InvertedPendulum-v5").reset(seed=int(twin.integers(2**31)))  # the rollouts' seed, drawn first
+    np.testing.assert_array_equal(buffer.observations[60], start.astype(np.float32))
+    assert not all(torch.equal(a, b) for a, b in zip(weights, policy.parameters()))
+    np.testing.assert_allclose(buffer.actions[60:], np.clip(pendulum_expert(buffer.observations[60:]), -3, 3),
+                               rtol=1e-6)
+    bc = imitation.dagger_iteration(policy, optimizer, buffer, env, pendulum_expert, rng, config,
+                                    imitation.ImitationFunctions(), roll_out=False)
+    assert bc.env_steps == 0 and len(buffer) == 60 + result.env_steps
+    nothing = imitation.dagger_iteration(policy, optimizer, buffer, env, pendulum_expert, rng,
+                                         imitation.ImitationConfig(train_steps_per_iteration=0),
+                                         imitation.ImitationFunctions(), roll_out=False)
+    assert np.isnan(nothing.loss)
+
+
+def test_a_policy_with_memory_is_reset_before_every_episode():
+    class Counting:
+        def __init__(self):
+            self.resets, self.steps_since_reset = 0, []
+
+        def reset(self):
+            self.resets += 1
+            self.steps_since_reset.append(0)
+
+        def __call__(self, observation):
+            self.steps_since_reset[-1] += 1  # an IndexError if the first action comes before any reset
+            return pendulum_expert(observation)
+
+    player = Counting()
+    trajectories = imitation.collect_trajectories(gym.make("InvertedPendulum-v5"), player, 25, 10, seed=0)
+    assert player.resets == len(trajectories) == 3 and player.steps_since_reset == [10, 10, 10]
+    imitation.evaluate_policy(gym.make("InvertedPendulum-v5"), player, 2, 5, seed=0)
+    assert player.resets == 5
+
+
+def test_an_episode_cut_by_the_envs_time_limit_is_not_terminated():
+    trajectories = imitation.collect_trajectories(gym.make("InvertedPendulum-v5", max_episode_steps=15),
+                                                  pendulum_expert, 20, 1000, seed=0)
+    assert [len(t) for t in trajectories] == [15, 15] and not any(t.terminated for t in trajectories)
+
+
 
 def test_every_shipped_expert_loads_for_its_env():
     import json

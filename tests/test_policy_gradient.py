@@ -59,11 +59,34 @@ def test_discounted_reward_to_go_restarts_at_every_point():
     np.testing.assert_allclose(pg.discounted_reward_to_go(rewards, 0.5), expected)
 
 
-def test_discounted_reward_to_go_of_games_side_by_side():
+def vectorised_reward_to_go(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    """The recursion over (T, N) at once, in float32 (the form the trainer used before it took a one-game function)."""
+    rewards = np.asarray(rewards, dtype=np.float32)
+    reward_to_go, running = np.zeros_like(rewards), np.zeros(rewards.shape[1:], np.float32)
+    for t in reversed(range(len(rewards))):
+        running = np.where(rewards[t] != 0, 0.0, running) * gamma + rewards[t]
+        reward_to_go[t] = running
+    return reward_to_go
+
+
+@pytest.mark.parametrize("gamma", [0.95, 0.99, 0.5, 1.0, 0.0])
+def test_reward_to_go_of_games_side_by_side_is_each_games_own(gamma):
     rewards = np.random.default_rng(0).choice([-1.0, 0.0, 0.0, 0.0, 1.0], size=(50, 3))
-    together = pg.discounted_reward_to_go(rewards, 0.9)
+    together = pg.reward_to_go_per_game(pg.discounted_reward_to_go, rewards, gamma)
+    assert together.shape == (50, 3) and together.dtype == np.float32
     for column in range(3):
-        np.testing.assert_allclose(together[:, column], pg.discounted_reward_to_go(rewards[:, column], 0.9))
+        np.testing.assert_array_equal(together[:, column], pg.discounted_reward_to_go(rewards[:, column], gamma))
+    np.testing.assert_array_equal(together, vectorised_reward_to_go(rewards, gamma))  # bit for bit
+    assert pg.reward_to_go_per_game(pg.discounted_reward_to_go, np.zeros((0, 4)), gamma).shape == (0, 4)
+
+
+def test_reward_to_go_shapes_are_checked():
+    with pytest.raises(ValueError, match="one game's, shape \\(T,\\)"):
+        pg.discounted_reward_to_go(np.zeros((5, 2)), 0.9)
+    with pytest.raises(ValueError, match="\\(T, N\\)"):
+        pg.reward_to_go_per_game(pg.discounted_reward_to_go, np.zeros(5), 0.9)
+    with pytest.raises(ValueError, match="returned shape \\(4,\\) for rewards of shape \\(5,\\)"):
+        pg.reward_to_go_per_game(lambda rewards, gamma: rewards[:-1], np.zeros((5, 2)), 0.9)
 
 
 def test_normalize():
@@ -201,7 +224,9 @@ def test_step_buffer_uses_finished_points_only_and_keeps_the_rest():
         buffer.add(rows, columns, np.ones(2, np.float32), np.array([t % 2, 1]), np.array(step_rewards, np.float32),
                    np.zeros(2, bool))
     assert buffer.finished_steps() == 3 + 2
-    indices, offsets, signs, actions, reward_to_go = buffer.take(gamma=0.5)
+    batch = buffer.take(gamma=0.5)
+    assert isinstance(batch, pg.Batch)
+    indices, offsets, signs, actions, reward_to_go = batch
     # Usable steps, time-major: (t0,g0) (t0,g1) (t1,g0) (t1,g1) (t2,g0).
     assert indices.tolist() == [0, 100, 1, 101, 2]
     assert offsets.tolist() == [0, 1, 2, 3, 4]
@@ -249,7 +274,20 @@ def test_history_diagnostics_are_read_off_the_run():
         assert np.isnan(spread) if games < 2 else spread >= 0
 
 
-def _calls_recorded(calls: list):
+def _calls_recorded(calls: list) -> pg.PGFunctions:
+    """The reference pieces, each noting its calls in ``calls`` as (name, a shape or an ndim)."""
+    def preprocess(frame):
+        calls.append(("preprocess", frame.shape))
+        return pg.preprocess_frame(frame)
+
+    def sample(logits, generator):
+        calls.append(("sample", tuple(logits.shape)))
+        return pg.sample_actions(logits, generator)
+
+    def reward_to_go(rewards, gamma):
+        calls.append(("reward_to_go", rewards.ndim))
+        return pg.discounted_reward_to_go(rewards, gamma)
+
     def normalize(values):
         calls.append(("normalize", len(values)))
         return pg.normalize(values)
@@ -258,11 +296,12 @@ def _calls_recorded(calls: list):
         calls.append(("loss", tuple(logits.shape)))
         return pg.policy_gradient_loss(logits, actions, advantages)
 
-    def reward_to_go(rewards, gamma):
-        calls.append(("reward_to_go", rewards.ndim))
-        return pg.discounted_reward_to_go(rewards, gamma)
+    def update(policy, optimizer, batch, config, functions):
+        calls.append(("update", len(batch.actions)))
+        return pg.update_policy(policy, optimizer, batch, config, functions)
 
-    return pg.PGFunctions(discounted_reward_to_go=reward_to_go, normalize=normalize, policy_gradient_loss=loss)
+    return pg.PGFunctions(preprocess_frame=preprocess, sample_actions=sample, discounted_reward_to_go=reward_to_go,
+                          normalize=normalize, policy_gradient_loss=loss, update_policy=update)
 
 
 @pytest.mark.parametrize("num_workers", [1, 2])
@@ -271,9 +310,15 @@ def test_train_uses_the_functions_it_is_given_and_they_train_as_the_reference(nu
     reference, reference_history = pg.train(config, seed=4, max_env_steps=800, progress=False)
     calls = []
     own, own_history = pg.train(config, seed=4, max_env_steps=800, progress=False, functions=_calls_recorded(calls))
-    updates = len(own_history.env_steps)
-    assert [name for name, _ in calls] == ["reward_to_go", "normalize", "loss"] * updates
-    assert all(ndim == 2 for name, ndim in calls if name == "reward_to_go")  # (T, N): games side by side
+    updates, steps = len(own_history.env_steps), 800 // config.num_envs  # it plays on after the last update
+    learning = [name for name, _ in calls if name in ("reward_to_go", "update", "normalize", "loss")]
+    assert learning == (["reward_to_go"] * config.num_envs + ["update", "normalize", "loss"]) * updates
+    assert all(ndim == 1 for name, ndim in calls if name == "reward_to_go")  # one game's rewards at a time
+    assert [shape for name, shape in calls if name == "sample"] == [(config.num_envs, 2)] * steps
+    # Every game's screen at every step (the worker's games are preprocessed in the worker, out of sight here).
+    local_games = config.num_envs if num_workers == 1 else config.num_envs // 2
+    preprocessed = [shape for name, shape in calls if name == "preprocess"]
+    assert preprocessed == [(210, 160, 3)] * (local_games * steps)
     assert own_history.loss == reference_history.loss and own_history.entropy == reference_history.entropy
     for a, b in zip(reference.parameters(), own.parameters()):
         assert torch.equal(a, b)
@@ -290,11 +335,79 @@ def test_a_flipped_loss_given_as_functions_changes_the_training():
 
 def test_pg_functions_default_to_the_references_and_are_frozen():
     functions = pg.PGFunctions()
-    assert functions.policy_gradient_loss is pg.policy_gradient_loss
-    assert functions.normalize is pg.normalize
-    assert functions.discounted_reward_to_go is pg.discounted_reward_to_go
+    assert [f.name for f in dataclasses.fields(functions)] == [
+        "preprocess_frame", "sample_actions", "discounted_reward_to_go", "normalize", "policy_gradient_loss",
+        "update_policy"]
+    for f in dataclasses.fields(functions):
+        assert getattr(functions, f.name) is getattr(pg, f.name)
     with pytest.raises(dataclasses.FrozenInstanceError):
         functions.normalize = None
+
+
+def update_case(value_head: bool = True, seed: int = 0, **changes):
+    """A small policy, its optimiser, a batch of 10 steps and a config, for update_policy."""
+    generator = torch.Generator().manual_seed(seed)
+    policy = pg.PolicyNetwork(input_size=30, hidden_size=6, value_head=value_head)
+    with torch.no_grad():
+        policy.logits_layer.weight.normal_(0.0, 0.5, generator=generator)
+    counts = torch.tensor([2, 1, 3, 0, 2, 4, 1, 2, 3, 1])
+    batch = pg.Batch(torch.randint(0, 30, (int(counts.sum()),), generator=generator), torch.cumsum(counts, 0) - counts,
+                     torch.ones(int(counts.sum())), torch.randint(0, 2, (10,), generator=generator),
+                     torch.linspace(-1.0, 0.8, 10))
+    return policy, torch.optim.SGD(policy.parameters(), lr=0.1), batch, pg.TrainConfig(**changes)
+
+
+def test_update_policy_steps_the_policy_and_trains_the_baseline_by_its_own_loss_only():
+    policy, optimizer, batch, config = update_case()
+    before = {name: value.clone() for name, value in policy.state_dict().items()}
+    stats = pg.update_policy(policy, optimizer, batch, config)
+    assert set(stats) == {"loss", "entropy", "advantage_std"} and 0 < stats["entropy"] <= np.log(2)
+    assert all(not torch.equal(before[name], value) for name, value in policy.state_dict().items())
+    # Without its own term the value head does not move: the policy's loss sees the advantages detached.
+    policy, optimizer, batch, config = update_case(value_coef=0.0)
+    value_before = policy.value_layer.weight.clone()
+    pg.update_policy(policy, optimizer, batch, config)
+    assert torch.equal(policy.value_layer.weight, value_before)
+    assert not torch.equal(policy.logits_layer.weight, before["logits_layer.weight"])
+
+
+def test_update_policy_clears_the_gradients_of_the_previous_step():
+    policy, optimizer, batch, config = update_case(value_head=False, seed=1)
+    pg.update_policy(policy, optimizer, batch, config)
+    first = [p.grad.clone() for p in policy.parameters()]
+    fresh_policy, fresh_optimizer, _, _ = update_case(value_head=False, seed=1)
+    fresh_policy.load_state_dict(policy.state_dict())
+    pg.update_policy(policy, optimizer, batch, config)
+    pg.update_policy(fresh_policy, fresh_optimizer, batch, config)
+    for p, q in zip(policy.parameters(), fresh_policy.parameters()):
+        torch.testing.assert_close(p.grad, q.grad)  # this step's gradient only, not added to the first's
+    assert any(not torch.equal(p.grad, g) for p, g in zip(policy.parameters(), first))
+
+
+def test_update_statistics_read_off_the_update():
+    logits = torch.log(torch.tensor([[0.5, 0.5], [0.9, 0.1]])).requires_grad_(True)
+    stats = pg.update_statistics(torch.tensor(1.5, requires_grad=True), logits, np.array([1.0, 3.0], np.float32))
+    expected_entropy = (np.log(2) - (0.9 * np.log(0.9) + 0.1 * np.log(0.1))) / 2
+    assert stats == pytest.approx({"loss": 1.5, "entropy": expected_entropy, "advantage_std": 1.0})
+    assert stats == pg.update_statistics(torch.tensor(1.5), logits, torch.tensor([1.0, 3.0], requires_grad=True))
+    assert np.isnan(pg.update_statistics(torch.tensor(0.0), torch.zeros(0, 2), np.zeros(0))["advantage_std"])
+
+
+def test_train_says_what_is_wrong_with_an_update_or_a_preprocessing_that_returns_the_wrong_thing():
+    config = pg.TrainConfig(num_envs=2, batch_steps=100, hidden_size=8)
+
+    def my_update(policy, optimizer, batch, config, functions):
+        pg.update_policy(policy, optimizer, batch, config, functions)
+        return {"loss": 0.0}
+
+    with pytest.raises(ValueError, match="my_update returned \\['loss'\\]; it must return the dict of update_statistics"):
+        pg.train(config, seed=0, max_env_steps=2_000, progress=False, functions=pg.PGFunctions(update_policy=my_update))
+
+    def square(frame):
+        return pg.preprocess_frame(frame, flatten=False)
+
+    with pytest.raises(ValueError, match="square returned shape \\(80, 80\\) for a screen; expected \\(6400,\\)"):
+        pg.train(config, seed=0, max_env_steps=100, progress=False, functions=pg.PGFunctions(preprocess_frame=square))
 
 
 def test_train_needs_a_budget():

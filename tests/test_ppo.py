@@ -13,9 +13,11 @@ from rlcourse.algos.ppo import (
     PPOConfig,
     PPOFunctions,
     clipped_surrogate_loss,
+    collect_rollout,
     generalized_advantage_estimates,
     load_agent,
     make_vector_env,
+    ppo_update,
     save_agent,
     train,
     value_loss,
@@ -224,7 +226,7 @@ def test_train_stops_at_max_seconds():
 
 
 def test_train_uses_the_functions_it_is_given():
-    calls = {"advantages": 0, "policy_loss": 0, "value_loss": 0}
+    calls = dict.fromkeys(["advantages", "policy_loss", "value_loss", "update", "collect_rollout"], 0)
 
     def counted(name, function):
         def wrapper(*args, **kwargs):
@@ -232,12 +234,25 @@ def test_train_uses_the_functions_it_is_given():
             return function(*args, **kwargs)
         return wrapper
 
-    functions = PPOFunctions(advantages=counted("advantages", generalized_advantage_estimates),
-                             policy_loss=counted("policy_loss", clipped_surrogate_loss),
-                             value_loss=counted("value_loss", value_loss))
+    functions = PPOFunctions(**{name: counted(name, getattr(PPOFunctions(), name)) for name in calls})
     train(Bandit, SMALL, seed=0, max_env_steps=4 * 32 * 2, progress=False, functions=functions)
-    assert calls["advantages"] == 2  # one per update
+    assert calls["advantages"] == calls["update"] == calls["collect_rollout"] == 2  # one per update
     assert calls["policy_loss"] == calls["value_loss"] == 2 * SMALL.update_epochs * SMALL.num_minibatches
+
+
+def test_the_update_calls_the_losses_it_is_given_and_train_hands_it_the_functions_losses():
+    seen = []
+
+    def update(agent, optimizer, batch, config, generator, policy_loss, value_loss):
+        seen.append((policy_loss, value_loss))
+        return ppo_update(agent, optimizer, batch, config, generator, policy_loss=policy_loss, value_loss=value_loss)
+
+    def my_value_loss(new_values, old_values, returns, clip_coef):
+        return value_loss(new_values, old_values, returns, clip_coef)
+
+    train(Bandit, SMALL, seed=0, max_env_steps=4 * 32, progress=False,
+          functions=PPOFunctions(update=update, value_loss=my_value_loss))
+    assert seen == [(clipped_surrogate_loss, my_value_loss)]
 
 
 def test_callback_gets_the_history_and_the_agent_after_every_update():
@@ -251,3 +266,34 @@ def test_callback_gets_the_history_and_the_agent_after_every_update():
 def test_train_needs_a_budget():
     with pytest.raises(ValueError, match="give a budget"):
         train(Bandit, SMALL, seed=0, progress=False)
+
+
+# ---- the rollout -------------------------------------------------------------------------
+@pytest.mark.parametrize("truncate", [False, True])
+def test_the_rollout_bootstraps_a_time_limit_from_the_final_observation_and_a_termination_not_at_all(truncate):
+    envs = make_vector_env(lambda: Corridor(truncate), 2)
+    torch.manual_seed(0)
+    agent = Agent(1, np.array([-1.0]), np.array([1.0]), hidden_sizes=(8,), normalize_observations=False)
+    observation, _ = envs.reset(seed=0)
+    rollout = collect_rollout(envs, agent, agent.normalize(observation, update=True), num_steps=7, gamma=0.9,
+                              generator=torch.Generator().manual_seed(0))
+    ends = np.array([False, False, True] * 2 + [False])  # episodes of three steps
+    np.testing.assert_array_equal(rollout.terminated, np.stack([ends, ends], axis=1))
+    with torch.no_grad():
+        final_value = agent.value(torch.tensor([[3.0]])).item()  # V of the last observation, not of the reset one (0)
+    expected = np.where(ends, 1.0 + (0.9 * final_value if truncate else 0.0), 1.0)
+    np.testing.assert_allclose(rollout.rewards, np.stack([expected, expected], axis=1), rtol=1e-6)
+    np.testing.assert_array_equal(rollout.inputs[:, 0, 0].numpy(), [0, 1, 2, 0, 1, 2, 0])  # same-step resets
+    np.testing.assert_array_equal(rollout.next_inputs.numpy(), [[1.0], [1.0]])
+    assert rollout.rewards.dtype == np.float64 and rollout.terminated.dtype == bool
+
+
+def test_the_rollouts_actions_come_from_the_generator_it_is_given():
+    envs = make_vector_env(lambda: Bandit(), 3)
+    agent = Agent(1, np.array([-1.0]), np.array([1.0]), hidden_sizes=(8,))
+    inputs = agent.normalize(envs.reset(seed=0)[0], update=True)
+    first, second = (collect_rollout(envs, agent, inputs, 4, 0.99, torch.Generator().manual_seed(7)) for _ in range(2))
+    torch.manual_seed(123)  # torch's global generator plays no part
+    third = collect_rollout(envs, agent, inputs, 4, 0.99, torch.Generator().manual_seed(7))
+    assert torch.equal(first.actions, second.actions) and torch.equal(first.actions, third.actions)
+    assert first.actions.abs().max() > 1.0  # kept as sampled, beyond the bounds the envs were given

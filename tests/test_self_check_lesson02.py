@@ -71,6 +71,9 @@ def test_the_planted_functions_change_only_the_actor_loss_and_warn_about_nothing
     changed = {f.name for f in dataclasses.fields(planted) if getattr(planted, f.name) is not getattr(base, f.name)}
     assert changed == {"actor_loss"}
     assert planted.actor_loss is lesson_02._actor_loss
+    own_update = dataclasses.replace(base, update=lambda *args: {"critic_loss": 0.0, "q": 0.0})  # a learner's update
+    planted_over_own = lesson_02.planted_bug_functions(own_update)
+    assert planted_over_own.update is ddpg.update and planted_over_own.critic_loss is base.critic_loss  # the planted loss runs in the reference update
     references = lesson_02.planted_bug_functions()  # None: the references, but for the planted actor loss
     for f in dataclasses.fields(references):
         if f.name != "actor_loss":
@@ -86,7 +89,7 @@ def test_the_planted_functions_change_only_the_actor_loss_and_warn_about_nothing
                        (rng.random(32) < 0.2).astype(np.float32))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        stats = ddpg.update(agent, *optimizers, batch, ddpg.DDPGConfig.plain(), update_actor=True, functions=planted)
+        stats = planted.update_step()(agent, *optimizers, batch, ddpg.DDPGConfig.plain(), 1, None)
     assert np.isfinite(stats["critic_loss"]) and np.isfinite(stats["actor_loss"])
 
 

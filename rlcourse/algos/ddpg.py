@@ -2,8 +2,9 @@
 
 Read top to bottom, in CleanRL's order: the configuration, the replay memory, the action
 mapping, the actor and the critic, the targets and losses (each a small function the lesson
-turns into an exercise; :class:`DDPGFunctions` passes a learner's own to the training), one
-update, then the training loop with its evaluations and checkpoints.
+turns into an exercise), one update (the learning step, also an exercise; :class:`DDPGFunctions`
+passes a learner's own pieces and update to the training), then the training loop with its
+evaluations and checkpoints.
 
 DDPG (Lillicrap et al. 2016) learns a deterministic actor mu(s) and a critic Q(s, a) from a
 replay memory: the critic regresses onto the TD target r + gamma Q'(s', mu'(s')) of slowly
@@ -25,6 +26,7 @@ Symbols: ``B`` batch size, ``D`` observation size, ``A`` action size. The actor 
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import re
 from collections.abc import Callable
@@ -140,6 +142,10 @@ class ReplayMemory:
 
     def __len__(self) -> int:
         return self.size
+
+    def __repr__(self) -> str:
+        return (f"ReplayMemory(capacity={self.capacity}, {self.size} stored, observation_size="
+                f"{self.observations.shape[1]}, action_size={self.actions.shape[1]})")
 
     def add(self, observation: np.ndarray, action: np.ndarray, reward: float, next_observation: np.ndarray,
             terminated: bool) -> None:
@@ -353,46 +359,36 @@ def actor_loss(actor: nn.Module, critic: nn.Module, observations: torch.Tensor) 
     return -critic(observations, actor(observations)).mean()
 
 
-# ---- the pieces a learner writes ------------------------------------------------------------
-@dataclass
-class DDPGFunctions:
-    """The pieces of DDPG and TD3 a lesson's learner writes; :func:`update` and :func:`train` use these.
-
-    Each defaults to this module's reference, so ``DDPGFunctions()`` is the reference DDPG, and
-    ``DDPGFunctions(actor_loss=my_actor_loss)`` swaps in one piece of a learner's own.
-    """
-
-    sample: Callable = ReplayMemory.sample
-    """(memory, batch_size, rng) -> Batch, as ``ReplayMemory.sample``"""
-    map_action: Callable = map_action
-    """(action in [-1, 1], low, high) -> the env's action"""
-    critic_target: Callable = critic_target
-    """(rewards, next_q, terminated, gamma) -> targets, one critic (DDPG)"""
-    clipped_double_q_target: Callable = clipped_double_q_target
-    """(rewards, next_q1, next_q2, terminated, gamma) -> targets, two critics (TD3)"""
-    critic_loss: Callable = critic_loss
-    """(q_values, targets) -> scalar tensor"""
-    actor_loss: Callable = actor_loss
-    """(actor, critic, observations) -> scalar tensor"""
-    soft_update: Callable = soft_update
-    """(target, source, tau) -> None, in place"""
-
-
 # ---- one update ---------------------------------------------------------------------------
 def update(agent: Agent, actor_optimizer: torch.optim.Optimizer, critic_optimizer: torch.optim.Optimizer,
-           batch: Batch, config: DDPGConfig, update_actor: bool,
-           generator: torch.Generator | None = None, functions: DDPGFunctions = DDPGFunctions()) -> dict[str, float]:
-    """One critic step on ``batch``; if ``update_actor``, then one actor step and the soft updates.
+           batch: Batch, config: DDPGConfig, update_number: int, generator: torch.Generator | None = None,
+           functions: DDPGFunctions | None = None) -> dict[str, float]:
+    """One learning step on ``batch``: the critic step, then (every ``config.policy_delay``-th) the actor's and the soft updates.
 
-    The targets, losses and soft updates are ``functions``' (the references by default).
+    The order matters: (1) the TD targets are computed without gradient, from the target networks
+    (with ``config.target_policy_noise`` > 0 the target action is smoothed, with two critics the
+    target takes their minimum); (2) the critic(s) take a step on their regression loss; (3) when
+    ``update_number % config.policy_delay == 0`` the actor takes a step up the (just updated) first
+    critic, and (4) only then do the target networks follow by a soft update.
+
+    Args:
+        agent: the networks; ``agent.critics`` holds one critic (DDPG) or two (clipped double Q).
+        actor_optimizer, critic_optimizer: over ``agent.actor``'s and ``agent.critics``' parameters.
+        batch: B transitions, as the replay memory's sample gives them (raw observations; this step
+            standardises them with ``agent.normalize``).
+        config: gamma, tau, policy_delay, target_policy_noise, target_noise_clip.
+        update_number: this update's number, 1 for the first one of a run.
+        generator: the torch generator for the target action's noise (None: torch's global one).
+        functions: the targets, losses and soft update to use (None: this module's references).
 
     Returns:
-        ``critic_loss``, ``q`` (mean Q(s, a) of the first critic) and, when the actor moved,
-        ``actor_loss``.
+        ``critic_loss`` (the critics' mean loss), ``q`` (mean Q(s, a) of the first critic on the batch)
+        and, when the actor moved, ``actor_loss``: Python floats.
     """
+    functions = functions or DDPGFunctions()
     observations, next_observations = agent.normalize(batch.observations), agent.normalize(batch.next_observations)
     actions, rewards, terminated = (torch.from_numpy(x) for x in (batch.actions, batch.rewards, batch.terminated))
-    with torch.no_grad():
+    with torch.no_grad():  # the targets are constants of the regression
         next_actions = agent.actor_target(next_observations)
         if config.target_policy_noise > 0:
             next_actions = smoothed_target_action(next_actions, config.target_policy_noise, config.target_noise_clip,
@@ -409,7 +405,7 @@ def update(agent: Agent, actor_optimizer: torch.optim.Optimizer, critic_optimize
     critic_optimizer.step()
     stats = {"critic_loss": loss.item() / len(q_values), "q": q_values[0].mean().item()}
 
-    if update_actor:
+    if update_number % config.policy_delay == 0:  # CRUCIAL: after the critic step, so the actor climbs the new critic
         policy_loss = functions.actor_loss(agent.actor, agent.critics[0], observations)
         actor_optimizer.zero_grad()
         policy_loss.backward()
@@ -418,6 +414,42 @@ def update(agent: Agent, actor_optimizer: torch.optim.Optimizer, critic_optimize
         functions.soft_update(agent.critic_targets, agent.critics, config.tau)
         stats["actor_loss"] = policy_loss.item()
     return stats
+
+
+# ---- the pieces a learner writes ------------------------------------------------------------
+@dataclass
+class DDPGFunctions:
+    """The pieces of DDPG and TD3 a lesson's learner writes; :func:`train` uses these.
+
+    Each defaults to this module's reference, so ``DDPGFunctions()`` is the reference DDPG. ``update``
+    is the learning step :func:`train` calls; while it is the reference :func:`update`, that runs on
+    this dataclass's targets, losses and soft update, so ``DDPGFunctions(actor_loss=my_actor_loss)``
+    swaps one piece of a learner's own into it. A learner's own ``update`` calls the pieces it wants
+    itself (the fields then say which pieces were the learner's).
+    """
+
+    sample: Callable = ReplayMemory.sample
+    """(memory, batch_size, rng) -> Batch, as ``ReplayMemory.sample``"""
+    map_action: Callable = map_action
+    """(action in [-1, 1], low, high) -> the env's action"""
+    critic_target: Callable = critic_target
+    """(rewards, next_q, terminated, gamma) -> targets, one critic (DDPG)"""
+    clipped_double_q_target: Callable = clipped_double_q_target
+    """(rewards, next_q1, next_q2, terminated, gamma) -> targets, two critics (TD3)"""
+    critic_loss: Callable = critic_loss
+    """(q_values, targets) -> scalar tensor"""
+    actor_loss: Callable = actor_loss
+    """(actor, critic, observations) -> scalar tensor"""
+    soft_update: Callable = soft_update
+    """(target, source, tau) -> None, in place"""
+    update: Callable = update
+    """(agent, actor_optimizer, critic_optimizer, batch, config, update_number, generator) -> stats, as :func:`update`"""
+
+    def update_step(self) -> Callable:
+        """What :func:`train` calls to learn: the reference :func:`update` on these pieces, or a learner's own update."""
+        if self.update is update:
+            return functools.partial(update, functions=self)
+        return self.update
 
 
 # ---- training -----------------------------------------------------------------------------
@@ -440,10 +472,11 @@ class History:
     episode_discounted_returns: list[float] = field(default_factory=list)
     """sum_t gamma^t r_t of each training episode, in scaled rewards (the critic's units): what it did earn, with
     the exploration noise (a time-limit cut drops only a tail of gamma^1000 = 4e-5 of a value)"""
-    eval_steps: list[int] = field(default_factory=list)
-    """env steps done at each evaluation"""
-    eval_seconds: list[float] = field(default_factory=list)
-    """wall time at each evaluation (s since the start)"""
+    env_steps: list[int] = field(default_factory=list)
+    """env steps done at each evaluation (one row per evaluation, as ``callback`` is called: the same names as the
+    other trainers' histories)"""
+    wall_time_s: list[float] = field(default_factory=list)
+    """wall time at each evaluation (s since the start, the evaluations included)"""
     eval_returns: list[float] = field(default_factory=list)
     """mean return of the deterministic actor over the evaluation's episodes"""
     evaluations: list[EvaluationResult] = field(default_factory=list)
@@ -472,8 +505,8 @@ class History:
     def add_evaluation(self, steps: int, seconds: float, result: EvaluationResult, checkpoint: str,
                        stats: dict[str, list[float]]) -> None:
         """Append an evaluation's row, with the means of ``stats``' lists since the previous one (then emptied)."""
-        self.eval_steps.append(steps)
-        self.eval_seconds.append(seconds)
+        self.env_steps.append(steps)
+        self.wall_time_s.append(seconds)
         self.eval_returns.append(result.mean_return)
         self.evaluations.append(result)
         self.checkpoints.append(checkpoint)
@@ -531,6 +564,17 @@ def _exploring_action(agent: Agent, observation: np.ndarray, action_size: int, s
         action = agent.actor(agent.normalize(observation[None]))[0].numpy()
     return np.clip(action + rng.normal(0.0, _exploration_std(config, spent), size=action.shape), -1.0, 1.0
                    ).astype(np.float32)
+
+
+def _learning_stats(stats: object) -> dict[str, float]:
+    """The learning step's stats, as :func:`update` returns them; a TypeError that says what is missing otherwise."""
+    if not isinstance(stats, dict) or not {"critic_loss", "q"} <= set(stats) or not set(stats) <= set(_STAT_NAMES):
+        raise TypeError(f"the update returned {stats!r:.200}; it must return a dict with the floats 'critic_loss' and "
+                        "'q', and 'actor_loss' when the actor moved (as ddpg.update does): the history records them")
+    return stats
+
+
+_STAT_NAMES = ("critic_loss", "actor_loss", "q")
 
 
 class _Episode:
@@ -591,8 +635,10 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
         callback: called as ``callback(history, agent)`` after every evaluation (a live plot, say).
         progress: show a progress bar with the latest evaluation's return.
         description: the progress bar's label.
-        functions: the replay sampling, action mapping, targets, losses and soft update (a
-            learner's own, say; the references by default).
+        functions: the replay sampling, action mapping and learning step (with its targets, losses
+            and soft update): a learner's own, say; the references by default. Each learning step
+            is ``functions.update_step()(agent, actor_optimizer, critic_optimizer, batch, config,
+            update_number, generator)``.
 
     Returns:
         The agent (``agent.policy`` acts; its actor is the best evaluated one) and the :class:`History`.
@@ -624,6 +670,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
     observation, _ = train_env.reset(seed=seed)
     episode = _Episode(config.gamma, config.reward_scale)
     bar = BudgetBar(budget, description, enabled=progress)
+    learn = functions.update_step()
 
     def run_evaluation() -> None:
         result = evaluate_fn(eval_env, agent.policy, episodes=config.eval_episodes, seed=config.eval_seed)
@@ -657,10 +704,9 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
             # -- learn: one critic update per env step once the warm-up is over --
             if steps > config.learning_starts:
                 history.updates += 1
-                step_stats = update(agent, actor_optimizer, critic_optimizer,
-                                    functions.sample(memory, config.batch_size, rng), config,
-                                    update_actor=history.updates % config.policy_delay == 0, generator=generator,
-                                    functions=functions)
+                step_stats = _learning_stats(learn(agent, actor_optimizer, critic_optimizer,
+                                                   functions.sample(memory, config.batch_size, rng), config,
+                                                   history.updates, generator))
                 for name, value in step_stats.items():
                     stats[name].append(value)
                     log_stats[name].append(value)
@@ -673,7 +719,7 @@ def train(env: Callable[[], gym.Env] | gym.Env, config: DDPGConfig | None = None
                 if eval_env is train_env:  # a fresh seed: after evaluate's seeded resets, the env's own stream would repeat
                     observation, _ = train_env.reset(seed=int(rng.integers(2**31)))
                     episode.restart()
-        if not history.eval_steps or history.eval_steps[-1] != steps:
+        if not history.env_steps or history.env_steps[-1] != steps:
             run_evaluation()
     finally:
         bar.close()

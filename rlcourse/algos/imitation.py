@@ -10,7 +10,9 @@ The pieces, in the order lesson 05 builds them:
 - :class:`MLPPolicy` and :func:`bc_update`: regression of the expert's actions;
 - :func:`relabel` and :func:`relabel_and_aggregate`: the expert's actions for the states the
   learner visited, added to the buffer (DAgger's step);
-- :class:`ImitationFunctions`: those pieces, swappable for a learner's own;
+- :func:`dagger_iteration`: one iteration of the loop on those pieces (roll out the learner, relabel,
+  aggregate, train; behaviour cloning is the training alone);
+- :class:`ImitationFunctions`: those pieces and the iteration, swappable for a learner's own;
 - :func:`run_dagger`: behaviour cloning, then DAgger iterations, with an evaluation after each.
 """
 
@@ -23,6 +25,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -119,10 +122,15 @@ def run_episode(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], max_ep
                 seed: int | None = None) -> Trajectory:
     """One episode of ``policy`` from ``env.reset(seed=seed)``, at most ``max_episode_steps`` steps.
 
-    Actions are clipped to the action space before they are stored and stepped (the label an
-    expert gives is the action the env carries out).
+    A policy with memory (an action filter, a recurrent network) that has a ``reset()`` method is
+    reset first, so that an episode never starts from the end of the last one. Actions are clipped
+    to the action space before they are stored and stepped (the label an expert gives is the
+    action the env carries out).
     """
     low, high = env.action_space.low, env.action_space.high
+    reset_policy = getattr(policy, "reset", None)
+    if callable(reset_policy):
+        reset_policy()
     observation, _ = env.reset(seed=seed)
     observations, actions, rewards, forward = [], [], [], []
     terminated = False
@@ -149,9 +157,11 @@ def collect_trajectories(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray
                          max_episode_steps: int, seed: int | None = None) -> list[Trajectory]:
     """Whole episodes of ``policy`` in ``env`` until at least ``min_steps`` steps are collected in all.
 
-    Each episode lasts until the env ends it or ``max_episode_steps`` steps, whichever comes
-    first. The first reset uses ``seed``; later ones continue the env's generator (``seed=None``).
-    Actions are clipped to the action space before they are stored and stepped.
+    Each episode lasts until the env ends it (a fall, or its own time limit) or
+    ``max_episode_steps`` steps, whichever comes first; ``Trajectory.terminated`` is the env's
+    ``terminated`` only (a time limit is not a fall). The first reset uses ``seed``; later ones
+    continue the env's generator (``seed=None``). A policy with a ``reset()`` method is reset
+    before every episode. Actions are clipped to the action space before they are stored and stepped.
     """
     if min_steps < 1 or max_episode_steps < 1:
         raise ValueError(f"min_steps and max_episode_steps must be at least 1, got {min_steps}, {max_episode_steps}")
@@ -355,12 +365,54 @@ def relabel_and_aggregate(buffer: ReplayBuffer, trajectories: list[Trajectory],
     return buffer
 
 
+class IterationResult(NamedTuple):
+    """What one :func:`dagger_iteration` reports to :func:`run_dagger`'s bookkeeping."""
+
+    loss: float
+    """the last gradient step's loss (one batch; nan when the iteration took no steps)"""
+    env_steps: int
+    """env steps of the learner's rollouts in this iteration (0 when it did not roll out)"""
+
+
+def dagger_iteration(policy: MLPPolicy, optimizer: torch.optim.Optimizer, buffer: ReplayBuffer, env: gym.Env,
+                     expert: Callable[[np.ndarray], np.ndarray], rng: np.random.Generator,
+                     config: ImitationConfig, functions: ImitationFunctions, roll_out: bool = True) -> IterationResult:
+    """One iteration of DAgger on ``functions``' pieces; with ``roll_out=False``, behaviour cloning's training alone.
+
+    1. (``roll_out``) the current learner ``policy.policy`` runs whole episodes in ``env`` for at least
+       ``config.dagger_steps`` steps (``functions.collect_trajectories``, each episode at most
+       ``config.episode_length`` steps), from a fresh seed ``int(rng.integers(2**31))`` drawn first;
+    2. (``roll_out``) their states, labelled with ``expert``'s actions, are added to ``buffer``
+       (``functions.relabel_and_aggregate``: the whole buffer is kept, the learner's actions are not);
+    3. ``config.train_steps_per_iteration`` steps of ``functions.bc_update`` on batches of
+       ``config.batch_size`` = B pairs, observations (B, D) and actions (B, A), drawn from the whole
+       buffer with ``rng`` (``functions.sample``), continuing to train the same ``policy`` and ``optimizer``.
+
+    ``policy``, ``optimizer``, ``buffer`` and ``env`` change in place. Returns the last step's loss
+    and the env steps of the rollouts.
+    """
+    env_steps = 0
+    if roll_out:
+        # a fresh seed per iteration: after the evaluation's seeded resets the env's own stream
+        # would start every iteration's rollouts from the same states
+        visited = functions.collect_trajectories(env, policy.policy, config.dagger_steps, config.episode_length,
+                                                 int(rng.integers(2**31)))
+        functions.relabel_and_aggregate(buffer, visited, expert, env.action_space)
+        env_steps = sum(len(t) for t in visited)
+    loss = float("nan")
+    for _ in range(config.train_steps_per_iteration):
+        observations, actions = functions.sample(buffer, config.batch_size, rng)
+        loss = functions.bc_update(policy, optimizer, observations, actions)
+    return IterationResult(loss, env_steps)
+
+
 @dataclass
 class ImitationFunctions:
     """The pieces of BC and DAgger a lesson's learner writes; :func:`run_dagger` uses these.
 
     Each defaults to this module's reference, so ``ImitationFunctions(bc_update=my_update)``
-    swaps in one piece of a learner's own.
+    swaps in one piece of a learner's own. :func:`run_dagger` runs every iteration through
+    ``dagger_iteration``, which calls the other four.
     """
 
     collect_trajectories: Callable = collect_trajectories
@@ -370,7 +422,9 @@ class ImitationFunctions:
     bc_update: Callable = bc_update
     """(policy, optimizer, observations, actions) -> loss"""
     relabel_and_aggregate: Callable = relabel_and_aggregate
-    """(buffer, trajectories, expert, action_space) -> buffer"""
+    """(buffer, trajectories, expert, action_space) -> buffer (the same, grown)"""
+    dagger_iteration: Callable = dagger_iteration
+    """(policy, optimizer, buffer, env, expert, rng, config, functions, roll_out) -> IterationResult"""
 
 
 # ---- the whole loop -------------------------------------------------------------------------------
@@ -451,11 +505,12 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
                callback: Callable[[ImitationHistory, MLPPolicy], None] | None = None) -> tuple[MLPPolicy, ImitationHistory]:
     """Behaviour cloning on expert data, then (``dagger=True``) DAgger's iterations; evaluate after each.
 
-    Iteration 0 trains on the expert data alone (behaviour cloning). Each later iteration rolls
-    out the current learner for ``dagger_steps`` steps, relabels those states with the expert's
-    actions, adds them to the buffer and continues training the same network (not a fresh one:
-    see results/05_research.md). After every iteration the learner
-    flies ``eval_episodes`` episodes from ``eval_seed`` on.
+    Every iteration is ``functions.dagger_iteration``. Iteration 0 trains on the expert data alone
+    (behaviour cloning: ``roll_out=False``). Each later iteration rolls out the current learner for
+    ``dagger_steps`` steps, relabels those states with the expert's actions, adds them to the
+    buffer and continues training the same network (not a fresh one: see results/05_research.md).
+    After every iteration the learner flies ``eval_episodes`` episodes from ``eval_seed`` on; this
+    function keeps the history, the progress bar and the evaluations.
 
     Args:
         env: the env, for data, DAgger's rollouts and the evaluations.
@@ -466,7 +521,8 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
         dagger: False: behaviour cloning only (one iteration).
         expert_data: the expert's trajectories to start from (collected here, ``config.expert_steps``
             of them, when None); pass the same data to compare BC and DAgger fairly.
-        functions: the collecting, sampling, BC update and relabelling (a learner's own, say).
+        functions: the collecting, sampling, BC update, relabelling and the iteration that runs them
+            (a learner's own, say).
         progress: show a progress bar over the iterations with the latest return.
         description: the progress bar's label.
         callback: called as ``callback(history, policy)`` after every iteration's evaluation.
@@ -497,16 +553,9 @@ def run_dagger(env: gym.Env, expert: Callable[[np.ndarray], np.ndarray], config:
     bar = progress_bar(iterations, description, unit="iteration") if progress else None
     try:
         for iteration in range(iterations):
-            if iteration > 0:
-                # a fresh seed per iteration: after the evaluation's seeded resets the env's own stream
-                # would start every iteration's rollouts from the same states
-                visited = functions.collect_trajectories(env, policy.policy, config.dagger_steps,
-                                                         config.episode_length, int(rng.integers(2**31)))
-                buffer = functions.relabel_and_aggregate(buffer, visited, expert, env.action_space)
-                env_steps += sum(len(t.actions) for t in visited)
-            loss = float("nan")
-            for _ in range(config.train_steps_per_iteration):
-                loss = functions.bc_update(policy, optimizer, *functions.sample(buffer, config.batch_size, rng))
+            loss, steps = functions.dagger_iteration(policy, optimizer, buffer, env, expert, rng, config, functions,
+                                                     roll_out=iteration > 0)
+            env_steps += steps
             evaluation = evaluate_policy(env, policy.policy, config.eval_episodes, config.episode_length,
                                          config.eval_seed)
             history.iteration.append(iteration)

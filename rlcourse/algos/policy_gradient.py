@@ -2,8 +2,9 @@
 
 Read top to bottom: the preprocessing, the discounted reward-to-go, the policy network,
 sampling versus predicting, the policy-gradient loss, a scripted baseline, evaluation,
-then the training loop that plays many games at once and the checkpoint helpers. The
-pieces a lesson's learner writes reach the training through :class:`PGFunctions`.
+then the update step (:func:`update_policy`), the training loop that plays many games at once and
+the checkpoint helpers. The pieces a lesson's learner writes reach the training through
+:class:`PGFunctions`.
 
 Two configurations of the same loop (see :class:`TrainConfig`):
 
@@ -29,7 +30,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -90,26 +91,58 @@ def lit_pixel_indices(frame: np.ndarray) -> np.ndarray:
 
 # ---- returns ----------------------------------------------------------------------------
 def discounted_reward_to_go(rewards: np.ndarray, gamma: float) -> np.ndarray:
-    """Discounted reward-to-go that restarts at every point, as in Pong (``calc_reward_to_go``).
+    """Discounted reward-to-go of one game that restarts at every point (``calc_reward_to_go``).
 
     ``G[t] = r[t] + gamma * G[t+1]``, except that the sum restarts after each nonzero reward:
     a point is won or lost and the next one starts fresh, so a step is credited only with
-    the point it belongs to.
+    the point it belongs to. :func:`train` applies it to each game's column of rewards
+    (:func:`reward_to_go_per_game`).
 
     Args:
-        rewards: shape (T,), or (T, N) for N games side by side (time first).
+        rewards: shape (T,), one game's rewards in time order: 0 on most steps, +1 or -1 where a
+            point ended.
         gamma: discount per step, in [0, 1].
 
     Returns:
-        float32 array with the shape of ``rewards``.
+        float32 array of shape (T,).
     """
     rewards = np.asarray(rewards, dtype=np.float32)
+    if rewards.ndim != 1:
+        raise ValueError(f"rewards must be one game's, shape (T,), got shape {rewards.shape}: "
+                         "for N games side by side (T, N) use reward_to_go_per_game")
     reward_to_go = np.zeros_like(rewards)
-    running = np.zeros(rewards.shape[1:], dtype=np.float32)
+    running = 0.0
     for t in reversed(range(len(rewards))):
-        running = np.where(rewards[t] != 0, 0.0, running) * gamma + rewards[t]
+        if rewards[t] != 0:
+            running = 0.0  # a point ended here: what came after it belongs to the next point
+        running = running * gamma + rewards[t]  # float32 arithmetic: rewards[t] is a float32
         reward_to_go[t] = running
     return reward_to_go
+
+
+def reward_to_go_per_game(reward_to_go: Callable[[np.ndarray, float], np.ndarray], rewards: np.ndarray,
+                          gamma: float) -> np.ndarray:
+    """Applies a one-game ``reward_to_go(rewards (T,), gamma) -> (T,)`` to N games side by side.
+
+    Args:
+        reward_to_go: e.g. :func:`discounted_reward_to_go`, or a learner's own.
+        rewards: shape (T, N), time first: column n is game n's rewards.
+        gamma: discount per step.
+
+    Returns:
+        float32 array of shape (T, N).
+    """
+    rewards = np.asarray(rewards, dtype=np.float32)
+    if rewards.ndim != 2:
+        raise ValueError(f"rewards must be (T, N), time first, got shape {rewards.shape}")
+    columns = []
+    for game in range(rewards.shape[1]):
+        column = np.asarray(reward_to_go(rewards[:, game], gamma), dtype=np.float32)
+        if column.shape != rewards[:, game].shape:
+            raise ValueError(f"{getattr(reward_to_go, '__name__', 'reward_to_go')} returned shape {column.shape} "
+                             f"for rewards of shape {rewards[:, game].shape}: it must return one value per step")
+        columns.append(column)
+    return np.stack(columns, axis=1) if columns else np.zeros(rewards.shape, np.float32)
 
 
 def normalize(values: np.ndarray, eps: float = 1e-8) -> np.ndarray:
@@ -227,14 +260,18 @@ class PongInputs:
         kind: one of ``INPUT_KINDS``.
         num_games: N.
         block_sizes: divisors of 80; must include 1 to see single pixels.
+        preprocess: ``(screen (210, 160, 3) uint8) -> (6400,) 0s and 1s``, applied to each
+            screen: :func:`preprocess_frame`, or a learner's own.
     """
 
-    def __init__(self, kind: str, num_games: int = 1, block_sizes: Sequence[int] = (1,)) -> None:
+    def __init__(self, kind: str, num_games: int = 1, block_sizes: Sequence[int] = (1,),
+                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame) -> None:
         if kind not in INPUT_KINDS:
             raise ValueError(f"input kind must be one of {INPUT_KINDS}, got {kind!r}")
         if not block_sizes or any(80 % k for k in block_sizes):
             raise ValueError(f"block_sizes must be divisors of 80, got {block_sizes!r}")
         self.kind = kind
+        self.preprocess = preprocess
         self.block_sizes = tuple(int(k) for k in block_sizes)
         self.num_images = 1 if kind == "difference" else 2
         self.block_offsets = np.cumsum([0] + [(80 // k) ** 2 for k in self.block_sizes])
@@ -254,7 +291,11 @@ class PongInputs:
         """N screens (210, 160, 3) -> (N, images * 6400) int8: frame and/or difference pixels.
 
         Remembers these screens as the previous ones of the next call."""
-        current = _is_lit(np.stack([_field_red(frame) for frame in frames])).reshape(len(frames), FRAME_SIZE).view(np.int8)
+        current = np.stack([self.preprocess(frame) for frame in frames])
+        if current.shape != (len(frames), FRAME_SIZE):
+            raise ValueError(f"{getattr(self.preprocess, '__name__', 'preprocess')} returned shape {current.shape[1:]} "
+                             f"for a screen; expected ({FRAME_SIZE},), the flattened 80x80 image")
+        current = current.astype(np.int8)
         self.previous[self.fresh] = current[self.fresh]
         self.fresh[:] = False
         difference = current - self.previous
@@ -385,23 +426,119 @@ def evaluate(
     return returns
 
 
+# ---- one update: from a batch of finished points to one optimiser step -----------------------
+class Batch(NamedTuple):
+    """B finished steps of the N games, as :func:`update_policy` learns from them.
+
+    The inputs are given by their nonzero entries (``PolicyNetwork.forward_sparse``'s arguments).
+    """
+
+    indices: torch.Tensor
+    """(nnz,) int64: positions in 0..D-1 of the nonzero inputs of all B steps."""
+    offsets: torch.Tensor
+    """(B,) int64: where each step's entries start in ``indices``."""
+    signs: torch.Tensor
+    """(nnz,) float32: the input values there."""
+    actions: torch.Tensor
+    """(B,) int64: the indices (into the A outputs) of the actions taken."""
+    reward_to_go: torch.Tensor
+    """(B,) float32: each step's discounted reward-to-go within its point."""
+
+
+def mean_entropy(logits: torch.Tensor) -> torch.Tensor:
+    """Mean entropy (nats) of ``softmax(logits)`` over the rows: (B, A) -> scalar tensor."""
+    return -(torch.softmax(logits, -1) * torch.log_softmax(logits, -1)).sum(-1).mean()
+
+
+def update_statistics(loss: torch.Tensor, logits: torch.Tensor, raw_advantages: np.ndarray | torch.Tensor) -> dict[str, float]:
+    """What :func:`train`'s :class:`History` records of one update.
+
+    Args:
+        loss: the scalar loss the step minimised.
+        logits: (B, A), the logits of the batch before the step.
+        raw_advantages: (B,), the advantages before normalising.
+
+    Returns:
+        ``loss`` (its value), ``entropy`` (:func:`mean_entropy` of the logits, read outside the
+        graph) and ``advantage_std`` (the raw advantages' standard deviation; nan for B = 0).
+    """
+    if isinstance(raw_advantages, torch.Tensor):
+        raw_advantages = raw_advantages.detach().numpy()
+    with torch.no_grad():  # a diagnostic only
+        entropy = mean_entropy(logits.detach())
+    return {"loss": float(loss.detach()), "entropy": float(entropy),
+            "advantage_std": float(np.std(raw_advantages)) if len(raw_advantages) else float("nan")}
+
+
+def update_policy(policy: PolicyNetwork, optimizer: torch.optim.Optimizer, batch: Batch, config: TrainConfig,
+                  functions: PGFunctions | None = None) -> dict[str, float]:
+    """One REINFORCE step on a batch of B finished steps: the policy's and, with a value head, its baseline's.
+
+    In this order:
+
+    1. one forward pass: logits (B, A) and, with a value head, V(s) (B,);
+    2. the raw advantages (B,): the reward-to-go minus V(s) (V detached: the policy's loss must
+       not train the baseline), or the reward-to-go itself without a value head;
+    3. normalised (``functions.normalize``: zero mean, unit spread), so that the step size does not
+       depend on the rewards' scale;
+    4. the loss: ``functions.policy_gradient_loss`` plus ``config.value_coef`` times the baseline's
+       own loss, the mean squared error of V(s) against the reward-to-go; minus
+       ``config.entropy_coef`` times :func:`mean_entropy` where that is nonzero;
+    5. ``zero_grad`` (gradients add up across ``backward`` calls), ``backward``, ``step``.
+
+    Args:
+        policy: the network; changed in place.
+        optimizer: over ``policy``'s parameters; its state changes in place.
+        batch: the finished steps (:class:`Batch`).
+        config: reads ``value_coef`` and ``entropy_coef``.
+        functions: the pieces it uses (``normalize``, ``policy_gradient_loss``); the references
+            if None.
+
+    Returns:
+        :func:`update_statistics`: ``loss``, ``entropy``, ``advantage_std``.
+    """
+    functions = functions if functions is not None else PGFunctions()
+    logits, values = policy.forward_sparse(batch.indices, batch.offsets, batch.signs)
+    if values is not None:
+        # The learned baseline: credit an action with how much better the return was than V(s) expected.
+        raw_advantages = (batch.reward_to_go - values.detach()).numpy()
+    else:
+        raw_advantages = batch.reward_to_go.numpy()
+    advantages = torch.from_numpy(np.asarray(functions.normalize(raw_advantages), dtype=np.float32))
+    loss = functions.policy_gradient_loss(logits, batch.actions, advantages)
+    if values is not None:
+        loss = loss + config.value_coef * F.mse_loss(values, batch.reward_to_go)
+    if config.entropy_coef:
+        loss = loss - config.entropy_coef * mean_entropy(logits)
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+    return update_statistics(loss, logits, raw_advantages)
+
+
 # ---- the pieces a learner writes ------------------------------------------------------------
 @dataclass(frozen=True)
 class PGFunctions:
     """The pieces of REINFORCE a lesson's learner writes; :func:`train` uses these.
 
     Each defaults to this module's reference, so ``PGFunctions()`` is the reference
-    REINFORCE, and ``PGFunctions(policy_gradient_loss=my_loss)`` swaps in one piece.
+    REINFORCE, and ``PGFunctions(policy_gradient_loss=my_loss)`` swaps in one piece. In the
+    order :func:`train` uses them:
     """
 
-    discounted_reward_to_go: Callable = discounted_reward_to_go
-    """(rewards (T, N), gamma) -> reward-to-go (T, N), restarting at every point"""
-    normalize: Callable = normalize
-    """(values (B,) numpy) -> (B,) float32, zero mean and unit spread"""
-    policy_gradient_loss: Callable = policy_gradient_loss
-    """(logits (B, A), actions (B,), advantages (B,)) -> scalar tensor"""
+    preprocess_frame: Callable = preprocess_frame
+    """(screen (210, 160, 3) uint8) -> (6400,) float32 0s and 1s; every game's screen, every step"""
     sample_actions: Callable = sample_actions
     """(logits (N, A), torch.Generator) -> action indices (N,), one sample from each softmax"""
+    discounted_reward_to_go: Callable = discounted_reward_to_go
+    """(rewards (T,) of one game, gamma) -> reward-to-go (T,), restarting at every point; applied
+    to each game's column (:func:`reward_to_go_per_game`)"""
+    normalize: Callable = normalize
+    """(values (B,) numpy) -> (B,) float32, zero mean and unit spread (used by the reference update)"""
+    policy_gradient_loss: Callable = policy_gradient_loss
+    """(logits (B, A), actions (B,), advantages (B,)) -> scalar tensor (used by the reference update)"""
+    update_policy: Callable = update_policy
+    """(policy, optimizer, batch, config, functions) -> stats dict, one optimiser step, as :func:`update_policy`"""
 
 
 # ---- training -------------------------------------------------------------------------------
@@ -538,14 +675,13 @@ class _StepBuffer:
     def finished_steps(self) -> int:
         return int(np.maximum(self.point_end + 1 - self.first_unused, 0).sum())
 
-    def take(self, gamma: float, reward_to_go_function: Callable = discounted_reward_to_go):
-        """Returns the finished steps as (indices, offsets, signs, actions, reward_to_go)
-        and drops what is no longer needed; ``reward_to_go_function(rewards (T, N), gamma)``
-        computes the reward-to-go."""
+    def take(self, gamma: float, reward_to_go_function: Callable = discounted_reward_to_go) -> Batch:
+        """Returns the finished steps as a :class:`Batch` and drops what is no longer needed;
+        ``reward_to_go_function(rewards (T,), gamma)`` computes each game's reward-to-go."""
         steps = len(self.actions)
         time_index = np.arange(steps)[:, None]
         usable = (time_index >= self.first_unused) & (time_index <= self.point_end)  # (T, N)
-        reward_to_go = np.asarray(reward_to_go_function(np.stack(self.rewards), gamma), dtype=np.float32)[usable]
+        reward_to_go = reward_to_go_per_game(reward_to_go_function, np.stack(self.rewards), gamma)[usable]
         actions = np.stack(self.actions)[usable]
         lengths = np.array([len(r) for r in self.rows])
         global_rows = np.concatenate(self.rows) + np.repeat(np.arange(steps) * self.num_games, lengths)
@@ -562,7 +698,7 @@ class _StepBuffer:
             setattr(self, name, getattr(self, name)[drop:])
         self.first_unused -= drop
         self.point_end -= drop
-        return (*batch, torch.from_numpy(actions.astype(np.int64)), torch.from_numpy(reward_to_go))
+        return Batch(*batch, torch.from_numpy(actions.astype(np.int64)), torch.from_numpy(reward_to_go))
 
 
 class _Games:
@@ -572,9 +708,10 @@ class _Games:
     second group in a worker process (:func:`_games_worker`), so both cores step games.
     """
 
-    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
+                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame) -> None:
         self.envs = [PixelPongEnv(**config.env_kwargs) for _ in range(count)]
-        self.inputs = PongInputs(config.input_kind, count, config.block_sizes)
+        self.inputs = PongInputs(config.input_kind, count, config.block_sizes, preprocess)
         self.actions_table = np.array(actions)
         self.frames = [env.reset(seed=first_seed + i)[0] for i, env in enumerate(self.envs)]
         self.game_returns = np.zeros(count)
@@ -608,10 +745,11 @@ class _Games:
         return self._results
 
 
-def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
+def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
+                  preprocess: Callable[[np.ndarray], np.ndarray]) -> None:
     """Runs a :class:`_Games` in a worker process: receive choices, send back the step's
     results and the next inputs; ``None`` ends it."""
-    games = _Games(config, actions, first_seed, count)
+    games = _Games(config, actions, first_seed, count, preprocess)
     connection.send(games.encode())
     while True:
         choices = connection.recv()
@@ -625,13 +763,14 @@ def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first
 class _WorkerGames:
     """A :class:`_Games` in a worker process, behind the same interface (the pipe hidden)."""
 
-    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int) -> None:
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
+                 preprocess: Callable[[np.ndarray], np.ndarray]) -> None:
         import multiprocessing
 
         context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
         self.count = count
         self._connection, worker_end = context.Pipe()
-        self._process = context.Process(target=_games_worker, args=(worker_end, config, actions, first_seed, count),
+        self._process = context.Process(target=_games_worker, args=(worker_end, config, actions, first_seed, count, preprocess),
                                         daemon=True)
         self._process.start()
         self._inputs = self._connection.recv()
@@ -657,11 +796,13 @@ class _WorkerGames:
 class _GameGroups:
     """All N games: one :class:`_Games` here and, with ``num_workers=2``, a :class:`_WorkerGames`."""
 
-    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int) -> None:
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int,
+                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame) -> None:
         local_count = config.num_envs if config.num_workers == 1 else config.num_envs // 2
-        self.groups: list = [_Games(config, actions, first_seed, local_count)]
+        self.groups: list = [_Games(config, actions, first_seed, local_count, preprocess)]
         if config.num_workers == 2:
-            self.groups.append(_WorkerGames(config, actions, first_seed + local_count, config.num_envs - local_count))
+            self.groups.append(_WorkerGames(config, actions, first_seed + local_count, config.num_envs - local_count,
+                                            preprocess))
         self.counts = [local_count, config.num_envs - local_count][: len(self.groups)]
 
     def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -703,9 +844,11 @@ def train(
     Stops when either budget is spent (at least one must be given). Pass ``policy`` to
     resume training a network (e.g. one loaded with :func:`load_policy`).
 
-    Each env step, one network call picks the actions of all N games. Once the finished
-    points hold ``batch_steps`` steps, one gradient step on them, with ``functions``'
-    reward-to-go, normalisation and loss (the references by default). With
+    Each step, ``functions.preprocess_frame`` reads every game's screen and one network call
+    picks the actions of all N games (``functions.sample_actions``). Once the finished points
+    hold ``batch_steps`` steps, ``functions.discounted_reward_to_go`` credits each game's steps
+    and ``functions.update_policy`` makes one optimiser step on them (the references by
+    default: see :class:`PGFunctions`). With
     ``config.num_workers=2`` a worker process steps half of the games (the same games and
     the same result as with one process, on two cores; the update stays in this process).
 
@@ -713,7 +856,8 @@ def train(
         max_env_steps, max_seconds: the budget, env steps of all games together and seconds of
             training; at least one; whichever binds first stops it (and ends the learning-rate
             decay, with ``config.anneal_learning_rate``).
-        functions: sampling, reward-to-go, normalisation and loss (a learner's own, say).
+        functions: preprocessing, sampling, reward-to-go and the update, with the normalisation
+            and loss the reference update uses (a learner's own, say).
         callback: called as ``callback(history, policy)`` after every update.
         progress: show a progress bar of the budget that binds, labelled ``description``.
         log_every_seconds: also print a line this often (for scripts and logs).
@@ -728,7 +872,7 @@ def train(
     policy = policy if policy is not None else make_policy(config)
     optimizer = _make_optimizer(policy, config)
     generator = torch.Generator().manual_seed(seed)
-    games = _GameGroups(config, policy.actions, seed * 1000)
+    games = _GameGroups(config, policy.actions, seed * 1000, functions.preprocess_frame)
     buffer = _StepBuffer(config.num_envs)
     finished_returns: list[float] = []
     points_won = points_lost = 0
@@ -757,8 +901,9 @@ def train(
             if config.anneal_learning_rate:
                 for group in optimizer.param_groups:
                     group["lr"] = config.learning_rate * max(1.0 - budget.spent(env_steps), 0.0)
-            stats = _update(policy, optimizer, config, *buffer.take(config.gamma, functions.discounted_reward_to_go),
-                            functions=functions)
+            batch = buffer.take(config.gamma, functions.discounted_reward_to_go)
+            stats = _checked_statistics(functions.update_policy(policy, optimizer, batch, config, functions),
+                                        functions.update_policy)
             recent = finished_returns[-20:]
             history.add(env_steps=env_steps, wall_time_s=budget.elapsed,
                         point_win_rate=points_won / max(points_won + points_lost, 1),
@@ -781,47 +926,14 @@ def train(
     return policy, history
 
 
-def _update(
-    policy: PolicyNetwork,
-    optimizer: torch.optim.Optimizer,
-    config: TrainConfig,
-    indices: torch.Tensor,
-    offsets: torch.Tensor,
-    signs: torch.Tensor,
-    actions: torch.Tensor,
-    reward_to_go: torch.Tensor,
-    functions: PGFunctions = PGFunctions(),
-) -> dict[str, float]:
-    """One gradient step on a batch of B finished steps, with ``functions``' normalisation
-    and loss.
-
-    Returns:
-        ``loss`` (the total), ``entropy`` (the policy's mean entropy over the batch, from
-        detached logits) and ``advantage_std`` (the advantages' spread before normalising).
-    """
-    logits, values = policy.forward_sparse(indices, offsets, signs)
-    if values is not None:
-        # The learned baseline: credit an action with how much better the return was than
-        # V(s) expected, normalised (so the step size does not depend on the reward scale).
-        raw_advantages = (reward_to_go - values.detach()).numpy()
-        advantages = torch.from_numpy(np.asarray(functions.normalize(raw_advantages), dtype=np.float32))
-        loss = functions.policy_gradient_loss(logits, actions, advantages) + config.value_coef * F.mse_loss(
-            values, reward_to_go)
-    else:
-        raw_advantages = reward_to_go.numpy()
-        advantages = torch.from_numpy(np.asarray(functions.normalize(raw_advantages), dtype=np.float32))
-        loss = functions.policy_gradient_loss(logits, actions, advantages)
-    if config.entropy_coef:
-        entropy = -(torch.softmax(logits, -1) * torch.log_softmax(logits, -1)).sum(-1).mean()
-        loss = loss - config.entropy_coef * entropy
-    with torch.no_grad():  # a diagnostic only: read off the logits, outside the graph
-        detached = logits.detach()
-        mean_entropy = -(torch.softmax(detached, -1) * torch.log_softmax(detached, -1)).sum(-1).mean()
-    optimizer.zero_grad()
-    loss.backward()
-    optimizer.step()
-    return {"loss": float(loss.detach()), "entropy": float(mean_entropy),
-            "advantage_std": float(np.std(raw_advantages)) if len(raw_advantages) else float("nan")}
+def _checked_statistics(stats, update: Callable) -> dict[str, float]:
+    """``stats`` if it is the dict :func:`update_policy` returns, else a clear error naming ``update``."""
+    expected = {"loss", "entropy", "advantage_std"}
+    if not isinstance(stats, dict) or set(stats) != expected:
+        keys = sorted(stats) if isinstance(stats, dict) else type(stats).__name__
+        raise ValueError(f"{getattr(update, '__name__', 'update_policy')} returned {keys}; it must return the dict of "
+                         f"update_statistics(loss, logits, raw_advantages), with keys {sorted(expected)}")
+    return stats
 
 
 # ---- checkpoints: weights only --------------------------------------------------------------

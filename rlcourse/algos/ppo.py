@@ -1,19 +1,18 @@
-"""Proximal Policy Optimization (PPO) for continuous actions: the reference implementation of lesson 03.
+"""Proximal Policy Optimization (PPO) for continuous actions: the reference implementation of lessons 03 and 04.
 
 Lessons 04 and 05 import it. Read top to bottom, in CleanRL's order: the configuration, the
 running normaliser, the agent (a Gaussian actor and a critic), generalized advantage
-estimation, the three losses, one PPO update, then the training loop and checkpoints.
+estimation, the three losses, one PPO update, the rollout, then the training loop and
+checkpoints. :class:`PPOFunctions` names the pieces a learner writes (GAE, the two losses,
+the update, the rollout); :func:`train` calls them.
 
 Symbols: ``T`` steps per env in one rollout, ``N`` envs stepped together, ``B = T * N``,
 ``D`` observation size, ``A`` action size.
 
-Gymnasium 1.x vector envs reset an env that ended an episode on the *next* call to ``step``
-(autoreset mode "next-step"): that call ignores the action, returns the first observation
-of the new episode with reward 0, and is no transition of the MDP. :func:`train` keeps such
-steps in the rollout (so arrays stay (T, N)) but masks them out of every loss. The upside:
-an episode's final observation is the input of the step after it, so its value ``V`` is
-computed anyway and bootstraps a truncated episode for free (see
-:func:`generalized_advantage_estimates`). "same-step" vector envs work too.
+:func:`train` needs vector envs that reset an ended episode in the same step (Gymnasium's
+"same-step" autoreset, as the course's batched envs do): the observation a step returns
+then already belongs to the next episode, and the ended episode's last one is in
+``info["final_obs"]``. :func:`collect_rollout` bootstraps a truncated episode from it.
 """
 
 from __future__ import annotations
@@ -306,18 +305,6 @@ def value_loss(new_values: torch.Tensor, old_values: torch.Tensor, returns: torc
 
 
 # ---- one update --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class PPOFunctions:
-    """The pieces of PPO a lesson's learner writes; :func:`train` uses these (the references by default)."""
-
-    advantages: Callable = generalized_advantage_estimates
-    """(rewards, values, terminated, truncated, last_value, gamma, lam) -> advantages, as the reference"""
-    policy_loss: Callable = clipped_surrogate_loss
-    """(new_log_prob, old_log_prob, advantages, clip_coef) -> scalar tensor"""
-    value_loss: Callable = value_loss
-    """(new_values, old_values, returns, clip_coef or None) -> scalar tensor"""
-
-
 @dataclass
 class Batch:
     """A rollout's transitions, flattened to (B, ...) with B = T * N, inputs already normalised."""
@@ -331,14 +318,29 @@ class Batch:
 
 
 def ppo_update(agent: Agent, optimizer: torch.optim.Optimizer, batch: Batch, config: PPOConfig,
-               generator: np.random.Generator, functions: PPOFunctions = PPOFunctions()) -> dict[str, float]:
+               generator: np.random.Generator, policy_loss: Callable = clipped_surrogate_loss,
+               value_loss: Callable = value_loss) -> dict[str, float]:
     """``update_epochs`` passes of minibatch gradient steps on the PPO loss.
 
-    loss = clipped surrogate - ent_coef * entropy + vf_coef * value loss
+        loss = policy_loss - ent_coef * entropy + vf_coef * value_loss
+
+    Each epoch visits the B transitions in the order ``generator.permutation(B)``, in
+    ``B // num_minibatches`` long minibatches (a last, shorter one is left out); advantages are
+    standardised per minibatch when ``normalize_advantages``; each minibatch's gradient is
+    clipped to the global norm ``max_grad_norm`` before the step. With ``target_kl``, the
+    epochs stop after the first whose mean approximate KL passes it.
+
+    Args:
+        agent: updated in place; optimizer: over the agent's parameters, stepped once per minibatch.
+        batch: the rollout, flattened to (B, ...). config: the hyperparameters used here.
+        generator: draws each epoch's minibatch order.
+        policy_loss, value_loss: (new_log_prob, old_log_prob, advantages, clip_coef) and
+            (new_values, old_values, returns, clip_coef or None) -> scalar tensors.
 
     Returns:
-        Means over the minibatches: policy_loss, value_loss, entropy, approx_kl (of the last
-        epoch), clip_fraction (the share of ratios outside the clip range).
+        Means over the minibatches: policy_loss, value_loss, entropy (per sample, summed over the
+        action's entries), approx_kl (over the last epoch's minibatches only: the E[(rho - 1) -
+        log rho] estimate), clip_fraction (the share of ratios rho with |rho - 1| > clip_coef).
     """
     size = len(batch.returns)
     minibatch = max(1, size // config.num_minibatches)
@@ -355,8 +357,8 @@ def ppo_update(agent: Agent, optimizer: torch.optim.Optimizer, batch: Batch, con
             advantages = batch.advantages[idx]
             if config.normalize_advantages and len(idx) > 1:
                 advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-            pg_loss = functions.policy_loss(new_log_prob, batch.log_probs[idx], advantages, config.clip_coef)
-            v_loss = functions.value_loss(agent.value(batch.inputs[idx]), batch.values[idx], batch.returns[idx],
+            pg_loss = policy_loss(new_log_prob, batch.log_probs[idx], advantages, config.clip_coef)
+            v_loss = value_loss(agent.value(batch.inputs[idx]), batch.values[idx], batch.returns[idx],
                                 config.clip_coef if config.clip_value_loss else None)
             loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
             optimizer.zero_grad()
@@ -374,6 +376,87 @@ def ppo_update(agent: Agent, optimizer: torch.optim.Optimizer, batch: Batch, con
         if config.target_kl is not None and np.mean(kls) > config.target_kl:
             break
     return {name: float(np.mean(values)) if values else float("nan") for name, values in stats.items()}
+
+
+
+# ---- the rollout ---------------------------------------------------------------------------
+@dataclass
+class Rollout:
+    """T steps of N envs, as :func:`collect_rollout` collects them."""
+
+    inputs: torch.Tensor  # (T, N, D) float32: the normalised inputs each action was chosen from
+    actions: torch.Tensor  # (T, N, A) float32: as sampled (before clipping to the action space)
+    log_probs: torch.Tensor  # (T, N) float32: log pi(a|s) of the sampled actions, summed over A
+    values: torch.Tensor  # (T, N) float32: V(s) of the inputs
+    rewards: np.ndarray  # (T, N) float64: the env's rewards; at a truncated step plus gamma * V(final obs)
+    terminated: np.ndarray  # (T, N) bool: step t ended its episode (terminated, or truncated and bootstrapped)
+    next_inputs: torch.Tensor  # (N, D) float32: the normalised inputs of the observation the last step returned
+
+
+def collect_rollout(envs: gym.vector.VectorEnv, agent: Agent, inputs: torch.Tensor, num_steps: int, gamma: float,
+                    generator: torch.Generator) -> Rollout:
+    """``num_steps`` steps of all N envs with the agent's sampled actions; the envs reset in the same step.
+
+    Per step: sample a ~ N(mu, sigma) with ``generator``, keep its log-probability and V(s), step
+    the envs with a clipped to the action space, and normalise the returned observation with
+    ``agent.normalize(..., update=True)`` for the next step. Where a step ended an episode, the
+    returned observation is already the next episode's first: a terminated step has no future,
+    and a *truncated* one (the time limit) does, so its reward gets ``gamma * V`` of the episode's
+    final observation (``info["final_obs"]``, normalised without updating the statistics); both
+    are then flagged in ``terminated``, so that GAE bootstraps neither from the next row.
+
+    Args:
+        envs: N envs with same-step autoreset.
+        agent: acts and values; its observation statistics are updated.
+        inputs: (N, D) the normalised inputs of the observation the first step acts on.
+        num_steps: T.
+        gamma: the discount of the bootstrap.
+        generator: draws the actions (``torch.normal(mean, std, generator=generator)``).
+
+    Returns:
+        A :class:`Rollout`.
+    """
+    num_envs, space = envs.num_envs, envs.single_action_space
+    rollout = Rollout(inputs=torch.zeros((num_steps, *inputs.shape)),
+                      actions=torch.zeros((num_steps, num_envs, space.shape[0])),
+                      log_probs=torch.zeros((num_steps, num_envs)), values=torch.zeros((num_steps, num_envs)),
+                      rewards=np.zeros((num_steps, num_envs)), terminated=np.zeros((num_steps, num_envs), dtype=bool),
+                      next_inputs=inputs)
+    for t in range(num_steps):
+        rollout.inputs[t] = inputs
+        with torch.no_grad():
+            dist = agent.distribution(inputs)
+            action = torch.normal(dist.mean, dist.stddev, generator=generator)
+            rollout.log_probs[t] = dist.log_prob(action).sum(-1)
+            rollout.values[t] = agent.value(inputs)
+        rollout.actions[t] = action
+        observation, reward, terminated, truncated, info = envs.step(np.clip(action.numpy(), space.low, space.high))
+        rollout.rewards[t] = reward
+        if truncated.any():
+            # the returned observation already belongs to the next episode: bootstrap from the final one
+            final = np.stack([np.asarray(o, dtype=np.float32).reshape(-1) for o in info["final_obs"][truncated]])
+            with torch.no_grad():
+                rollout.rewards[t, truncated] += gamma * agent.value(agent.normalize(final)).numpy()
+        rollout.terminated[t] = terminated | truncated
+        inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
+    rollout.next_inputs = inputs
+    return rollout
+
+
+@dataclass(frozen=True)
+class PPOFunctions:
+    """The pieces of PPO a lesson's learner writes; :func:`train` uses these (the references by default)."""
+
+    advantages: Callable = generalized_advantage_estimates
+    """(rewards, values, terminated, truncated, last_value, gamma, lam) -> advantages, as the reference"""
+    policy_loss: Callable = clipped_surrogate_loss
+    """(new_log_prob, old_log_prob, advantages, clip_coef) -> scalar tensor"""
+    value_loss: Callable = value_loss
+    """(new_values, old_values, returns, clip_coef or None) -> scalar tensor"""
+    update: Callable = ppo_update
+    """(agent, optimizer, batch, config, generator, policy_loss=, value_loss=) -> stats, as :func:`ppo_update`"""
+    collect_rollout: Callable = collect_rollout
+    """(envs, agent, inputs, num_steps, gamma, generator) -> Rollout, as :func:`collect_rollout`"""
 
 
 # ---- training ----------------------------------------------------------------------------
@@ -420,6 +503,48 @@ def _ended_info(info: dict, key: str, ended: np.ndarray) -> np.ndarray | None:
     return np.asarray(info[key])[ended].astype(np.float64)
 
 
+class _TrainingEnvs(gym.vector.VectorWrapper):
+    """The envs as :func:`train` hands them to the rollout: rewards scaled (with a :class:`RewardScaler`, or
+    as they are), and every episode that ends recorded (its raw return, length, success and collision)."""
+
+    def __init__(self, envs: gym.vector.VectorEnv, reward_scaler: RewardScaler | None):
+        super().__init__(envs)
+        self.reward_scaler = reward_scaler
+        self.episode_return = np.zeros(envs.num_envs)
+        self.episode_length = np.zeros(envs.num_envs, dtype=int)
+        self.ended: dict[str, list[float]] = {"returns": [], "lengths": [], "successes": [], "collisions": []}
+
+    def step(self, actions: np.ndarray):
+        observation, reward, terminated, truncated, info = self.env.step(actions)
+        ended = terminated | truncated
+        reward = np.asarray(reward, dtype=np.float64)
+        self.episode_return += reward
+        self.episode_length += 1
+        scaled = self.reward_scaler(reward, ended) if self.reward_scaler is not None else reward
+        if ended.any():
+            self.ended["returns"] += self.episode_return[ended].tolist()
+            self.ended["lengths"] += self.episode_length[ended].tolist()
+            episode_info = info["final_info"]  # the ended episodes' (the top level's may be the new ones')
+            for key, out in (("is_success", "successes"), ("collision", "collisions")):
+                got = _ended_info(episode_info, key, ended)
+                if got is None and key == "is_success":
+                    got = _ended_info(episode_info, "success", ended)
+                if got is not None:
+                    self.ended[out] += got.tolist()
+            self.episode_return[ended] = 0.0
+            self.episode_length[ended] = 0
+        return observation, scaled, terminated, truncated, info
+
+    def take_ended(self) -> dict[str, list[float]]:
+        """The episodes that ended since the last call: {"returns", "lengths", "successes", "collisions"}."""
+        ended, self.ended = self.ended, {name: [] for name in self.ended}
+        return ended
+
+
+def _mean_or_nan(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
 def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig | None = None, seed: int = 0,
           *, max_env_steps: int | None = None, max_seconds: float | None = None, agent: Agent | None = None,
           callback: Callable[[History, Agent], None] | None = None, progress: bool = True,
@@ -430,7 +555,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
         env: a function that makes one env (``num_envs`` copies run in :func:`make_vector_env`) or a
             vector env with same-step autoreset (its ``num_envs`` wins over the config's).
         config: the hyperparameters (:class:`PPOConfig` defaults when None).
-        seed: seeds torch, the minibatch order and the envs (env i gets ``seed + i``).
+        seed: seeds torch (the weights, the actions), the minibatch order and the envs (env i gets ``seed + i``).
         max_env_steps: env steps in all, counting every env (autoreset steps included); None: no limit.
         max_seconds: stop after the update that passes this wall time; None: no limit.
         agent: continue training this agent (e.g. on a harder level) instead of a new one.
@@ -438,7 +563,7 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
             evaluation, a checkpoint of the best agent so far).
         progress: show a progress bar of the budget that binds, with the mean return and success rate
             of the last finished episodes.
-        functions: the advantage estimator and the two losses (a learner's own, say).
+        functions: the rollout, the advantage estimator, the two losses and the update (a learner's own, say).
 
     Returns:
         The agent (use ``agent.policy`` to act) and the :class:`History` of the updates.
@@ -467,20 +592,11 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                          "ppo.with_new_inputs)")
     optimizer = torch.optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5)
     reward_scaler = RewardScaler(num_envs, config.gamma, config.reward_clip) if config.normalize_rewards else None
+    training_envs = _TrainingEnvs(envs, reward_scaler)
     history = History()
-
-    inputs = torch.zeros((num_steps, num_envs, obs_size))
-    actions = torch.zeros((num_steps, num_envs, space.shape[0]))
-    log_probs = torch.zeros((num_steps, num_envs))
-    values = torch.zeros((num_steps, num_envs))
-    rewards = np.zeros((num_steps, num_envs))
-    terminated = np.zeros((num_steps, num_envs), dtype=bool)
-    truncated = np.zeros((num_steps, num_envs), dtype=bool)
 
     observation, _ = envs.reset(seed=seed)
     next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
-    episode_return = np.zeros(num_envs)
-    episode_length = np.zeros(num_envs, dtype=int)
     # for the progress bar, the last finished episodes: a rollout is often shorter than an episode
     recent_returns, recent_successes = deque(maxlen=RECENT_EPISODES), deque(maxlen=RECENT_EPISODES)
     steps, budget = 0, TrainingBudget(max_env_steps, max_seconds)
@@ -489,69 +605,39 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
         while not budget.exhausted(steps):
             if config.anneal_lr:  # linear decay over whichever budget runs out first
                 optimizer.param_groups[0]["lr"] = config.learning_rate * max(1.0 - budget.spent(steps), 0.0)
-            ended_returns, ended_lengths, successes, collisions = [], [], [], []
 
-            # -- collect a rollout: T steps of N envs --
-            for t in range(num_steps):
-                inputs[t] = next_inputs
-                with torch.no_grad():
-                    dist = agent.distribution(next_inputs)
-                    action = dist.sample()
-                    log_probs[t] = dist.log_prob(action).sum(-1)
-                    values[t] = agent.value(next_inputs)
-                actions[t] = action
-                observation, reward, term, trunc, info = envs.step(np.clip(action.numpy(), space.low, space.high))
-                ended = term | trunc
-                reward = np.asarray(reward, dtype=np.float64)
-                episode_return += reward
-                episode_length += 1
-                rewards[t] = reward_scaler(reward, ended) if reward_scaler is not None else reward
-                terminated[t], truncated[t] = term, trunc
-                if trunc.any():
-                    # the returned observation already belongs to the next episode: bootstrap
-                    # the truncated step from its final observation here, then treat it as terminal
-                    final = np.stack([np.asarray(o, dtype=np.float32).reshape(-1) for o in info["final_obs"][trunc]])
-                    with torch.no_grad():
-                        rewards[t, trunc] += config.gamma * agent.value(agent.normalize(final)).numpy()
-                    terminated[t] |= trunc
-                    truncated[t] = False
-                if ended.any():
-                    ended_returns += episode_return[ended].tolist()
-                    ended_lengths += episode_length[ended].tolist()
-                    episode_info = info["final_info"]  # the ended episodes' (the top level's may be the new ones')
-                    for key, out in (("is_success", successes), ("collision", collisions)):
-                        got = _ended_info(episode_info, key, ended)
-                        if got is None and key == "is_success":
-                            got = _ended_info(episode_info, "success", ended)
-                        if got is not None:
-                            out += got.tolist()
-                    episode_return[ended] = 0.0
-                    episode_length[ended] = 0
-                next_inputs = agent.normalize(observation.reshape(num_envs, -1), update=True)
+            # -- collect a rollout: T steps of N envs (torch's seeded default generator draws the actions) --
+            rollout = functions.collect_rollout(training_envs, agent, next_inputs, num_steps, config.gamma,
+                                                torch.default_generator)
+            next_inputs = rollout.next_inputs
+            ended = training_envs.take_ended()
             steps += num_steps * num_envs
 
             # -- advantages, then the update on the rollout --
             with torch.no_grad():
                 last_value = agent.value(next_inputs).numpy()
-            advantages = functions.advantages(rewards, values.numpy(), terminated, truncated, last_value,
-                                                         config.gamma, config.gae_lambda)
-            returns = advantages + values.numpy()
-            batch = Batch(inputs.reshape(-1, obs_size), actions.reshape(-1, space.shape[0]), log_probs.reshape(-1),
-                          values.reshape(-1), torch.as_tensor(advantages.reshape(-1), dtype=torch.float32),
+            values = rollout.values.numpy()
+            # a truncated step's bootstrap is in its reward already: every episode end reaches GAE as terminated
+            advantages = functions.advantages(rollout.rewards, values, rollout.terminated,
+                                              np.zeros_like(rollout.terminated), last_value, config.gamma,
+                                              config.gae_lambda)
+            returns = advantages + values
+            batch = Batch(rollout.inputs.reshape(-1, obs_size), rollout.actions.reshape(-1, space.shape[0]),
+                          rollout.log_probs.reshape(-1), rollout.values.reshape(-1),
+                          torch.as_tensor(advantages.reshape(-1), dtype=torch.float32),
                           torch.as_tensor(returns.reshape(-1), dtype=torch.float32))
-            stats = ppo_update(agent, optimizer, batch, config, generator, functions)
+            stats = functions.update(agent, optimizer, batch, config, generator, policy_loss=functions.policy_loss,
+                                     value_loss=functions.value_loss)
             target_var = batch.returns.var().item()
             explained = float("nan") if target_var == 0 else 1 - (batch.returns - batch.values).var().item() / target_var
 
-            history.add(env_steps=steps, wall_time_s=budget.elapsed,
-                        mean_return=float(np.mean(ended_returns)) if ended_returns else float("nan"),
-                        success_rate=float(np.mean(successes)) if successes else float("nan"),
-                        collision_rate=float(np.mean(collisions)) if collisions else float("nan"),
-                        mean_length=float(np.mean(ended_lengths)) if ended_lengths else float("nan"),
-                        episodes=len(ended_returns), learning_rate=optimizer.param_groups[0]["lr"],
-                        explained_variance=explained, **stats)
-            recent_returns.extend(ended_returns)
-            recent_successes.extend(successes)
+            history.add(env_steps=steps, wall_time_s=budget.elapsed, mean_return=_mean_or_nan(ended["returns"]),
+                        success_rate=_mean_or_nan(ended["successes"]),
+                        collision_rate=_mean_or_nan(ended["collisions"]),
+                        mean_length=_mean_or_nan(ended["lengths"]), episodes=len(ended["returns"]),
+                        learning_rate=optimizer.param_groups[0]["lr"], explained_variance=explained, **stats)
+            recent_returns.extend(ended["returns"])
+            recent_successes.extend(ended["successes"])
             postfix = {"ret": f"{np.mean(recent_returns):.2f}" if recent_returns else "-"}
             if recent_successes:
                 postfix["success"] = f"{100 * np.mean(recent_successes):.0f}%"

@@ -1,6 +1,6 @@
 """Lesson 01's self-check and find-the-bug exercise (REINFORCE on PixelPong).
 
-``QUIZ``: four questions on the lesson's ideas (the reward-to-go's restart, the policy's
+``QUIZ``: five questions on the lesson's ideas (the reward-to-go's restart, the policy's
 starting entropy, the baseline, sampling versus predicting, what the loss's value says).
 ``FIND_THE_BUG``: one question on a run of ``pg.train`` with a planted bug, passed as
 ``functions=planted_bug_functions()``.

@@ -109,10 +109,13 @@ def planted_bug_functions(functions: ddpg.DDPGFunctions | None = None) -> ddpg.D
 
     For teachers: the bug is the actor loss's sign (:func:`_actor_loss`, the reference's negative), so
     the actor descends Q instead of ascending it; the signals it gives are in that function's
-    docstring. Everything else is ``functions``' own.
+    docstring. The learning step is the reference :func:`rlcourse.algos.ddpg.update`, which runs on the
+    pieces here (a learner's own update would call the learner's own actor loss, not the planted one);
+    everything else (the sampling, the action mapping, the targets, the critic loss, the soft update)
+    is ``functions``' own.
     """
     functions = functions or ddpg.DDPGFunctions()
-    return dataclasses.replace(functions, actor_loss=_actor_loss)
+    return dataclasses.replace(functions, actor_loss=_actor_loss, update=ddpg.update)
 
 
 FIND_THE_BUG = Quiz("Find the bug: lesson 02", (
