@@ -6,6 +6,8 @@ Usage::
     python -m rlcourse.bench 00 01 --seeds 0 1 2  # chosen lessons and seeds
     python -m rlcourse.bench 01 --seeds 0 1 --jobs 2  # two runs at once, one core each
     python -m rlcourse.bench --table-only --readme # re-print the table from results/, update README
+    python -m rlcourse.bench 01 02 --seeds 0 1 2 --ray            # as Ray tasks on a Ray instance started here
+    python -m rlcourse.bench --seeds 0 1 2 --ray ray://head:10001  # ... or on an existing cluster (or RAY_ADDRESS)
 
 Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
 ``RLCOURSE_SEED=<seed>`` and ``RLCOURSE_RESULTS_DIR=results/``; the lesson's own
@@ -13,6 +15,12 @@ Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
 is kept as ``runs/bench/NN_name_seed<seed>.ipynb``. The table gives the median of each metric over
 seeds with its range, and ``results/NN.json`` holds the same summary per lesson (median, min,
 max and the value of each seed, for every metric).
+
+With ``--ray``, each lesson x seed is one Ray task that asks for ``--cpus-per-run`` CPUs (2 by
+default: the lessons are timed on a 2-core laptop) and executes the notebook on whichever node
+Ray picks, in that node's own checkout of the course (every node needs the course installed as
+the README says, at the same commit). The task sends the record and the executed notebook back,
+and they land in this machine's results/ and runs/bench/ exactly as a local run's do.
 """
 
 from __future__ import annotations
@@ -20,8 +28,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import statistics
 import sys
+import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -49,17 +59,20 @@ def lesson_notebooks(lessons: list[str] | None = None) -> list[Path]:
     return chosen
 
 
-def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int, threads: int | None = None) -> float:
-    """Execute one solution notebook at full budget; return its wall time in seconds.
+def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int, threads: int | None = None,
+                 quick: bool = False, executed_dir: Path | None = None) -> float:
+    """Execute one solution notebook at full budget (or in quick mode); return its wall time in seconds.
 
-    The kernel gets ``RLCOURSE_QUICK=0``, ``RLCOURSE_SEED`` and ``RLCOURSE_RESULTS_DIR`` in its
+    The kernel gets ``RLCOURSE_QUICK``, ``RLCOURSE_SEED`` and ``RLCOURSE_RESULTS_DIR`` in its
     own environment (so several can run at once); ``threads`` caps torch's and OpenMP's threads.
+    The executed copy goes to ``executed_dir`` (default ``runs/bench/``) as ``<name>_seed<seed>.ipynb``.
     """
     import nbclient
     import nbformat
 
     notebook = nbformat.read(path, as_version=4)
-    env = dict(os.environ, RLCOURSE_QUICK="0", RLCOURSE_SEED=str(seed), **{RESULTS_VARIABLE: str(results_dir)})
+    env = dict(os.environ, RLCOURSE_QUICK="1" if quick else "0", RLCOURSE_SEED=str(seed),
+               **{RESULTS_VARIABLE: str(results_dir)})
     if threads is not None:
         env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
     start = time.perf_counter()
@@ -67,16 +80,114 @@ def run_notebook(path: Path, seed: int, results_dir: Path, timeout_s: int, threa
         nbclient.NotebookClient(notebook, timeout=timeout_s, kernel_name="python3",
                                 resources={"metadata": {"path": str(path.parent)}}).execute(env=env)
     finally:  # the executed copy, outputs and all, to look at (git-ignored)
-        nbformat.write(notebook, runs_dir("bench") / f"{path.stem}_seed{seed}.ipynb")
+        nbformat.write(notebook, (executed_dir or runs_dir("bench")) / f"{path.stem}_seed{seed}.ipynb")
     return time.perf_counter() - start
+
+
+# ---- on Ray: one task per lesson x seed, the files come back here -----------------------------
+def run_notebook_as_task(name: str, seed: int, timeout_s: int, threads: int, quick: bool) -> dict:
+    """What a Ray task runs: ``solutions/<name>`` of this node's checkout, into a scratch folder.
+
+    Returns ``{"records": {file name: bytes}, "notebook": bytes or None, "error": text or None,
+    "seconds", "node"}``: everything the caller needs to file the run as a local one would.
+    """
+    path = REPO_ROOT / "solutions" / name
+    with tempfile.TemporaryDirectory(prefix="rlcourse-bench-") as scratch:
+        scratch = Path(scratch)
+        (scratch / "executed").mkdir()
+        error, seconds = None, float("nan")
+        try:
+            seconds = run_notebook(path, seed, scratch, timeout_s, threads, quick=quick, executed_dir=scratch / "executed")
+        except Exception as failure:  # the notebook's error travels back as text, with what the run wrote
+            error = f"{type(failure).__name__}: {str(failure)[-3000:]}"
+        executed = scratch / "executed" / f"{path.stem}_seed{seed}.ipynb"
+        return {"records": {p.name: p.read_bytes() for p in scratch.glob("*_seed*.json")},
+                "notebook": executed.read_bytes() if executed.exists() else None,
+                "error": error, "seconds": seconds, "node": platform.node()}
+
+
+def run_on_ray(runs: list[tuple[Path, int]], address: str | None, results_dir: Path, *, cpus_per_run: int,
+               timeout_s: int, quick: bool) -> list[str]:
+    """Run each (notebook, seed) as a Ray task; file what comes back; return the failures, in words.
+
+    ``address``: a running cluster's (``ray://host:10001`` or ``host:6379``); None: ``RAY_ADDRESS`` if
+    set, else a Ray instance started on this machine (no dashboard) and stopped at the end.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit("--ray needs Ray, which environment.txt pins: pip install -r environment.txt") from None
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address:
+        _check_reachable(address)
+    try:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(include_dashboard=False, log_to_driver=False)
+    except (ConnectionError, RuntimeError, ValueError) as error:
+        raise SystemExit(f"Could not reach the Ray cluster at {address!r}: {error}\nCheck the address (the head "
+                         "node's `ray status` prints it), that this machine can reach that host and port, and that "
+                         "its Ray version is this one's; or leave --ray's address out to use this machine.") from None
+    try:
+        task = ray.remote(num_cpus=cpus_per_run, max_retries=0)(run_notebook_as_task)
+        pending = {task.remote(path.name, seed, timeout_s, cpus_per_run, quick): (path, seed) for path, seed in runs}
+        print(f"{len(pending)} runs sent to Ray ({ray.cluster_resources().get('CPU', 0):.0f} CPUs, "
+              f"{cpus_per_run} per run)", flush=True)
+        failures = []
+        while pending:
+            [done], _ = ray.wait(list(pending), num_returns=1)
+            path, seed = pending.pop(done)
+            outcome = ray.get(done)
+            _file_task_outcome(outcome, path, seed, results_dir, quick)
+            if outcome["error"]:
+                failures.append(f"{path.name} seed {seed} on {outcome['node']}: {outcome['error']}")
+                print(f"  {path.name} seed {seed} FAILED on {outcome['node']}", flush=True)
+            else:
+                print(f"  {path.name} seed {seed} done in {outcome['seconds']:.0f} s on {outcome['node']}", flush=True)
+        return failures
+    finally:
+        ray.shutdown()
+
+
+def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
+    """Fail fast, in words, when nothing answers at a Ray address's host and port (Ray itself retries for minutes)."""
+    import socket
+
+    if address == "auto":
+        return
+    host_port = address.split("://", 1)[-1].rsplit("/", 1)[0]
+    host, _, port = host_port.rpartition(":")
+    if not host or not port.isdigit():
+        raise SystemExit(f"The Ray address {address!r} is not HOST:PORT or ray://HOST:PORT (for example "
+                         "ray://10.0.0.5:10001, or 10.0.0.5:6379 from the head node's `ray status`).")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as error:
+        raise SystemExit(f"Could not reach the Ray cluster at {address!r}: nothing answered at {host}:{port} "
+                         f"({error.strerror or error}). Check the address (the head node's `ray status` prints it) "
+                         "and that this machine can reach it; or leave --ray's address out to use this machine.") \
+            from None
+
+
+def _file_task_outcome(outcome: dict, path: Path, seed: int, results_dir: Path, quick: bool) -> None:
+    """Write a task's records and executed notebook where a local run puts them (atomically)."""
+    from rlcourse import results
+
+    if quick and results_dir.resolve() == results.BENCHMARK_RESULTS.resolve():
+        results_dir = runs_dir("results")  # as record_result does: a quick record never goes into results/
+    for name, data in outcome["records"].items():
+        atomic_write_bytes(results_dir / name, data)
+    if outcome["notebook"] is not None:
+        atomic_write_bytes(runs_dir("bench") / f"{path.stem}_seed{seed}.ipynb", outcome["notebook"])
 
 
 def results_table(records: list[dict]) -> str:
     """A markdown table: one row per lesson, each metric as median (min to max) over seeds."""
     if not records:
         return "No results yet: run `python -m rlcourse.bench`."
-    rows = ["| lesson | metric (median over seeds, range) | wall time | env steps | seeds |",
-            "| --- | --- | --- | --- | --- |"]
+    rows = ["| lesson | metric (median over seeds, range) | wall time | env steps | time to target | seeds |",
+            "| --- | --- | --- | --- | --- | --- |"]
     lessons = sorted({r["lesson"] for r in records})
     for lesson in lessons:
         group = [r for r in records if r["lesson"] == lesson and not r.get("quick_mode")]
@@ -88,8 +199,24 @@ def results_table(records: list[dict]) -> str:
         wall = _median_range([r["wall_time_s"] for r in group], unit=" s")
         steps = _median_range([r["env_steps"] for r in group], integer=True)
         seeds = " ".join(str(r["seed"]) for r in group)
-        rows.append(f"| {lesson} | {metrics} | {wall} | {steps} | {seeds} |")
+        rows.append(f"| {lesson} | {metrics} | {wall} | {steps} | {time_to_target_text(group)} | {seeds} |")
     return "\n".join(rows)
+
+
+def time_to_target_text(group: list[dict], with_target: bool = True) -> str:
+    """One lesson's time to target over its seeds: median (range) of the training time and env steps of the first
+    evaluation that met the target, and on how many seeds any did; "not measured" for records made before."""
+    watched = [r for r in group if "target" in r]
+    if not watched:
+        return "not measured"
+    reached = [r for r in watched if "time_to_target_s" in r]
+    seeds = f"{len(reached)} of {len(watched)} seeds"
+    target = f"{watched[0]['target']}: " if with_target else ""
+    if not reached:
+        return f"{target}not reached ({seeds})"
+    time_s = _median_range([r["time_to_target_s"] for r in reached], unit=" s")
+    steps = _median_range([r["env_steps_to_target"] for r in reached], integer=True)
+    return f"{target}{time_s}, {steps} env steps ({seeds})"
 
 
 # What a person reads first, per lesson: (metric, what it measures, the lesson's target, how to show it:
@@ -118,18 +245,20 @@ def headline_table(records: list[dict]) -> str:
     """A markdown table of each lesson's headline numbers against its target (median over seeds, range)."""
     if not records:
         return "No results yet: run `python -m rlcourse.bench`."
-    rows = ["| lesson | what is measured | target | result: median over seeds (range) | seeds |",
-            "| --- | --- | --- | --- | --- |"]
+    rows = ["| lesson | what is measured | target | result: median over seeds (range) | time to target | seeds |",
+            "| --- | --- | --- | --- | --- | --- |"]
     for lesson, summary in lesson_summaries(records).items():
         seeds = " ".join(map(str, summary["seeds"]))
-        for name, what, target, kind in HEADLINES.get(lesson, []):
+        group = [r for r in records if r["lesson"] == lesson and not r.get("quick_mode")]
+        for row, (name, what, target, kind) in enumerate(HEADLINES.get(lesson, [])):
             metric = summary["metrics"].get(name)
             if metric is None:
                 continue
             values = [v * 100 if kind == "fraction" and isinstance(v, (int, float)) else v
                       for v in metric["per_seed"].values()]
             shown = _median_range(values, unit="" if kind == "number" else "%")
-            rows.append(f"| {lesson} | {what} | {target} | {shown} | {seeds} |")
+            to_target = time_to_target_text(group, with_target=False) if row == 0 else ""  # results/ says how
+            rows.append(f"| {lesson} | {what} | {target} | {shown} | {to_target} | {seeds} |")
     return "\n".join(rows)
 
 
@@ -152,6 +281,9 @@ def lesson_summaries(records: list[dict]) -> dict[str, dict]:
             "env_steps": _seed_summary({r["seed"]: r["env_steps"] for r in group}),
             "metrics": {name: _seed_summary({r["seed"]: r["metrics"][name] for r in group if name in r["metrics"]})
                         for name in names},
+            "time_to_target": {"target": next((r["target"] for r in group if "target" in r), None),
+                               "time_s": _seed_summary({r["seed"]: r.get("time_to_target_s") for r in group}),
+                               "env_steps": _seed_summary({r["seed"]: r.get("env_steps_to_target") for r in group})},
             "machine": group[0].get("machine"),
         }
     return summaries
@@ -210,18 +342,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs at once (each then gets cpus/jobs threads; wall times are per run)")
     parser.add_argument("--results-dir", type=Path, default=REPO_ROOT / "results")
+    parser.add_argument("--quick", action="store_true",
+                        help="quick mode (small budgets): to try the set-up; its records never go into results/")
+    parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                        help="run each lesson x seed as a Ray task: on the cluster at ADDRESS (or RAY_ADDRESS), "
+                             "else on a Ray instance started here")
+    parser.add_argument("--cpus-per-run", type=int, default=2, help="CPUs each Ray task asks for (default: 2)")
     parser.add_argument("--table-only", action="store_true", help="do not run; tabulate what results/ holds")
     parser.add_argument("--readme", action="store_true", help="also write the table into README.md")
     args = parser.parse_args(argv)
     args.results_dir.mkdir(parents=True, exist_ok=True)
-    if not args.table_only:
+    failures: list[str] = []
+    if not args.table_only and args.ray is not None:
+        runs = [(path, seed) for path in lesson_notebooks(args.lessons) for seed in args.seeds]
+        failures = run_on_ray(runs, args.ray or None, args.results_dir, cpus_per_run=args.cpus_per_run,
+                              timeout_s=args.timeout, quick=args.quick)
+    elif not args.table_only:
         runs = [(path, seed) for path in lesson_notebooks(args.lessons) for seed in args.seeds]
         threads = max(1, (os.cpu_count() or 1) // args.jobs) if args.jobs > 1 else None
 
         def run(job: tuple[Path, int]) -> None:
             path, seed = job
             print(f"running {path.name} at full budget, seed {seed} ...", flush=True)
-            seconds = run_notebook(path, seed, args.results_dir, args.timeout, threads)
+            seconds = run_notebook(path, seed, args.results_dir, args.timeout, threads, quick=args.quick)
             print(f"  {path.name} seed {seed} done in {seconds:.0f} s", flush=True)
 
         with ThreadPoolExecutor(max_workers=args.jobs) as pool:
@@ -235,7 +378,9 @@ def main(argv: list[str] | None = None) -> int:
     write_summaries(records, args.results_dir)
     if args.readme:  # the README shows the headline numbers; results/NN.json holds every metric
         update_readme(headline_table(records))
-    return 0
+    for failure in failures:
+        print(f"error: {failure}", file=sys.stderr)
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":
