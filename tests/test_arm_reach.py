@@ -90,8 +90,13 @@ def test_vector_env_follows_the_single_envs_bit_for_bit_through_an_autoreset(tas
         if truncated.any():
             ended_once = True
             np.testing.assert_array_equal(np.stack(info["final_obs"]), expected_obs)
-            assert info["final_info"]["is_success"].shape == (n,)
-            expected_obs = np.stack([e.reset()[0] for e in singles])
+            np.testing.assert_array_equal(info["final_info"]["is_success"], [o[4]["is_success"] for o in outs])
+            np.testing.assert_array_equal(info["final_info"]["distance"], [o[4]["distance"] for o in outs])
+            resets = [e.reset() for e in singles]
+            expected_obs = np.stack([r[0] for r in resets])
+            # the top level holds the new episodes' reset info, as Gymnasium's SyncVectorEnv
+            np.testing.assert_array_equal(info["distance"], [r[1]["distance"] for r in resets])
+            assert info["_distance"].all() and "is_success" not in info  # every episode ended: none reports it
         np.testing.assert_array_equal(obs, expected_obs)
     assert ended_once
 

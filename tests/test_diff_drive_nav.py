@@ -348,14 +348,19 @@ def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdow
             single_obs, single_reward, single_term, single_trunc, single_info = env.step(actions[i])
             assert (terminated[i], truncated[i]) == (single_term, single_trunc)
             assert reward[i] == pytest.approx(single_reward, abs=1e-12)
-            assert info["collision"][i] == single_info["collision"]
-            assert info["speed_limit"][i] == single_info["speed_limit"]
             if single_term or single_trunc:
+                # Gymnasium's same-step layout: the ended episode's last values in final_info, the new
+                # episode's reset info at the top level (the step's other keys zero, masked out)
                 episodes_ended += 1
                 np.testing.assert_array_equal(info["final_obs"][i], single_obs)
-                assert info["final_info"]["is_success"][i] == single_info["is_success"]
-                assert info["final_info"]["_is_success"][i]
-                single_obs, _ = env.reset()
+                for key in ("is_success", "collision", "speed_limit", "goal_distance"):
+                    assert info["final_info"][key][i] == single_info[key] and info["final_info"][f"_{key}"][i]
+                single_obs, single_info = env.reset()
+                assert info["goal_distance"][i] == single_info["goal_distance"] and info["_goal_distance"][i]
+                assert not info.get("_collision", np.zeros(num_envs, bool))[i]  # absent when every env ended
+            else:
+                assert info["collision"][i] == single_info["collision"] and info["_collision"][i]
+                assert info["speed_limit"][i] == single_info["speed_limit"]
             np.testing.assert_array_equal(obs[i], single_obs)
             if stall_input:
                 stalled_seen = max(stalled_seen, float(obs[i, STALLED]))
@@ -395,3 +400,42 @@ def test_lidar_rays_end_at_the_measured_ranges():
     # ray 0 points straight ahead, along the heading of 0.5 rad
     direction = (ends[0] - origins[0]) / np.linalg.norm(ends[0] - origins[0])
     np.testing.assert_allclose(direction[:2], [np.cos(0.5), np.sin(0.5)], atol=1e-6)
+
+
+def test_the_batched_vector_env_lays_out_info_as_gymnasiums_sync_vector_env():
+    """At every step, autoresets included, the same keys, values and masks as SyncVectorEnv(SAME_STEP)
+    of the single envs: the new episodes' reset info at the top level, the ended ones' in final_info."""
+    num_envs, kwargs = 3, dict(max_episode_steps=25)
+    ours = DiffDriveNavVectorEnv(num_envs, nthread=1, **kwargs)
+    theirs = gym.vector.SyncVectorEnv([lambda: DiffDriveNavEnv(**kwargs) for _ in range(num_envs)],
+                                      autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+    def assert_same(a: dict, b: dict, where: str) -> None:
+        assert sorted(a) == sorted(b), f"{where}: keys {sorted(a)} != {sorted(b)}"
+        for key in a:
+            if isinstance(a[key], dict):
+                assert_same(a[key], b[key], f"{where}[{key!r}]")
+            elif key == "final_obs":
+                mask = b["_final_obs"]
+                np.testing.assert_array_equal(np.stack(a[key][mask]), np.stack(b[key][mask]), err_msg=f"{where} {key}")
+            else:
+                np.testing.assert_array_equal(np.asarray(a[key], dtype=float), np.asarray(b[key], dtype=float),
+                                              err_msg=f"{where}[{key!r}]")
+
+    obs, info = ours.reset(seed=5)
+    their_obs, their_info = theirs.reset(seed=5)
+    np.testing.assert_array_equal(obs, their_obs)
+    np.testing.assert_array_equal(info["goal_distance"], their_info["goal_distance"])
+    rng = np.random.default_rng(3)
+    ended_steps = 0
+    for t in range(80):
+        actions = rng.uniform(-1, 1, size=(num_envs, 2)).astype(np.float32)
+        obs, _, terminated, truncated, info = ours.step(actions)
+        their_obs, _, their_terminated, their_truncated, their_info = theirs.step(actions)
+        np.testing.assert_array_equal(obs, their_obs)
+        np.testing.assert_array_equal(terminated | truncated, their_terminated | their_truncated)
+        assert_same(info, their_info, f"step {t} info")
+        ended_steps += bool((terminated | truncated).any())
+    assert ended_steps >= 3  # autoresets were compared, not only ordinary steps
+    ours.close()
+    theirs.close()

@@ -66,6 +66,8 @@ EVALUATION_ROLLOUT_WRONG = {
         "        actions[t] = policy(observation)\n"
         "        observation, rewards[t], _, truncated, info = envs.step(actions[t])\n        observations[t] = observation")],
     "angles left at zero": [("angles = np.full((steps, n), np.nan)", "angles = np.zeros((steps, n))")],
+    "the distance and angle of the next episode's reset, at the last step": [(
+        'ended_info = info["final_info"] if truncated.any() else info', "ended_info = info")],
 }
 
 

@@ -448,8 +448,10 @@ class ArmReachVectorEnv(BatchedVectorEnv):
     at once with numpy. Actions may be a numpy array or a torch tensor of shape (num_envs, 7).
 
     Autoreset is same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``): when an episode
-    ends, ``step`` returns the first observation of the next one, and ``info["final_obs"]``
-    and ``info["final_info"]`` hold the last observation and info of the one that ended.
+    ends, ``step`` returns the first observation of the next one, ``info["final_obs"]``
+    and ``info["final_info"]`` hold the last observation and info of the one that ended, and
+    the top-level ``info`` holds the new one's reset info there (its ``distance``; ``is_success``
+    is zero with its mask ``info["_is_success"]`` False), as Gymnasium's ``SyncVectorEnv``.
     All episodes last 200 steps, so the sub-envs end theirs together.
 
     ``copy.deepcopy`` gives a second batch in the same state (the same arms, targets, step
@@ -518,9 +520,14 @@ class ArmReachVectorEnv(BatchedVectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         self._check_reset_options(options)
         self._seed_generators(seed)
-        self._reset_envs(np.arange(self.num_envs))
-        distance = np.linalg.norm(self._target_pos - self._site_xpos[:, self.env.site], axis=1)
-        return self._convert(self._observations()), {"distance": distance}
+        ids = np.arange(self.num_envs)
+        self._reset_envs(ids)
+        obs = self._observations()
+        return self._convert(obs), self._reset_info(ids, obs)
+
+    def _reset_info(self, ids: np.ndarray, observations: np.ndarray) -> dict[str, np.ndarray]:
+        """``{"distance": (len(ids),)}``: gripper to target at the start, as ``ArmReachEnv.reset`` reports."""
+        return {"distance": np.linalg.norm(self._target_pos[ids] - self._site_xpos[ids, self.env.site], axis=1)}
 
     def step(self, actions):
         if not self._rngs:
@@ -596,9 +603,12 @@ def batched_rollout(envs: ArmReachVectorEnv, policy, steps: int = EPISODE_STEPS,
         observations[t] = observation
         actions[t] = policy(observation)
         observation, rewards[t], _, truncated, info = envs.step(actions[t])
-        distances[t] = info["distance"]
-        if "angle" in info:
-            angles[t] = info["angle"]
+        # Where an episode ended, the top-level info is the next episode's reset info: read that
+        # episode's own last values from info["final_info"].
+        ended_info = info["final_info"] if truncated.any() else info
+        distances[t] = np.where(truncated, ended_info["distance"], info["distance"])
+        if "angle" in ended_info:
+            angles[t] = np.where(truncated, ended_info["angle"], info.get("angle", np.nan))
         if truncated.any():  # the episode that ended: its last observation, not the next one's first
             observation_at_end = observation.copy()
             observation_at_end[truncated] = np.stack(info["final_obs"][truncated])

@@ -80,23 +80,47 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
             final_obs[i] = obs[i].copy()
         info["final_obs"], info["_final_obs"] = final_obs, ended.copy()
         final_info = {key: np.where(ended, value, np.zeros_like(value)) for key, value in info.items()
-                      if not key.startswith(("final", "_final"))}
+                      if not key.startswith(("final", "_"))}
         final_info.update({f"_{key}": ended.copy() for key in list(final_info)})
         info["final_info"], info["_final_info"] = final_info, ended.copy()
 
     def _autoreset(self, obs: np.ndarray, info: dict[str, np.ndarray], ended: np.ndarray) -> np.ndarray:
         """Same-step autoreset, the end of every step: the sub-envs whose episode ``ended`` start a new one.
 
-        Their last observations and infos go into ``info`` (:meth:`_add_final`), they are reset
-        (``self._reset_envs(ids)``), and their rows of ``obs`` (num_envs, D) become the new episodes'
-        first observations (``self._observations(ids)``), in place. Returns the ids reset (maybe none).
+        As Gymnasium's ``SyncVectorEnv`` with ``AutoresetMode.SAME_STEP``: the ended episodes' last
+        observations and infos go into ``info["final_obs"]`` and ``info["final_info"]``
+        (:meth:`_add_final`); those sub-envs are reset (``self._reset_envs(ids)``); their rows of
+        ``obs`` (num_envs, D) become the new episodes' first observations (``self._observations(ids)``),
+        in place; and their entries of the top-level ``info`` become the new episodes' reset info
+        (``self._reset_info``), a key that reset does not report being zero there with its mask
+        ``info["_key"]`` False, and absent when no sub-env has a value for it. Every top-level key
+        has such a mask. Returns the ids reset (maybe none).
         """
+        keys = list(info)
+        for key in keys:
+            info[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
         ids = np.flatnonzero(ended)
         if ids.size:
             self._add_final(obs, info, ended)
             self._reset_envs(ids)
             obs[ids] = self._observations(ids)
+            reset_info = self._reset_info(ids, obs[ids])
+            for key in keys:
+                value = np.array(info[key])  # a copy: the step's arrays may be the env's own
+                if key in reset_info:
+                    value[ids] = reset_info[key]
+                else:
+                    value[ids] = np.zeros((), dtype=value.dtype)
+                    info[f"_{key}"][ids] = False
+                info[key] = value
+                if not info[f"_{key}"].any():  # no sub-env has a value for it: absent, as in Gymnasium
+                    del info[key], info[f"_{key}"]
         return ids
+
+    def _reset_info(self, ids: np.ndarray, observations: np.ndarray) -> dict[str, np.ndarray]:
+        """The info ``reset`` reports for sub-envs ``ids``, each (len(ids),), given their first
+        ``observations`` (len(ids), D); the single env's reset info, one row per sub-env."""
+        raise NotImplementedError
 
     def close(self, **kwargs):
         self.env.close()

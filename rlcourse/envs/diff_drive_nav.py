@@ -771,7 +771,10 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
     Autoreset is same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``): when a sub-env's
     episode ends, ``step`` returns the first observation of its next episode, and
     ``info["final_obs"]`` and ``info["final_info"]`` hold the last observation and info of
-    the one that ended (masks ``info["_final_obs"]``, ``info["final_info"]["_is_success"]``...).
+    the one that ended (masks ``info["_final_obs"]``, ``info["final_info"]["_is_success"]``...),
+    and the top-level ``info`` holds the new episode's reset info there (its ``goal_distance``;
+    the other keys zero, with masks such as ``info["_collision"]`` False), as Gymnasium's
+    ``SyncVectorEnv`` does.
 
     Args:
         num_envs: how many envs.
@@ -816,9 +819,15 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self._seed_generators(seed)
         self.layouts = [None] * self.num_envs
         self._reset_envs(np.arange(self.num_envs))
+        ids = np.arange(self.num_envs)
         obs = self._observations()
-        self._goal_distance = obs[:, GOAL_DISTANCE].astype(np.float64)
-        return obs, {"goal_distance": self._goal_distance.copy()}
+        info = self._reset_info(ids, obs)
+        self._goal_distance = info["goal_distance"].copy()
+        return obs, info
+
+    def _reset_info(self, ids: np.ndarray, observations: np.ndarray) -> dict[str, np.ndarray]:
+        """``{"goal_distance": (len(ids),)}`` at the start, as ``DiffDriveNavEnv.reset`` reports."""
+        return {"goal_distance": observations[:, GOAL_DISTANCE].astype(np.float64)}
 
     def step(self, actions):
         if not self.layouts:
@@ -840,5 +849,5 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
         self._goal_distance = info["goal_distance"].copy()
         info["speed_limit"] = limit
         restarted = self._autoreset(obs, info, terminated | truncated)
-        self._goal_distance[restarted] = obs[restarted, GOAL_DISTANCE]
+        self._goal_distance[restarted] = info["goal_distance"][restarted]
         return obs, reward, terminated, truncated, info
