@@ -243,10 +243,12 @@ def generalized_advantage_estimates(rewards: np.ndarray, values: np.ndarray, ter
         last_value: (...) V of the observation returned by the last step.
         gamma, lam: discount and GAE's lambda.
 
-    ``values[t + 1]`` (or ``last_value``) must be V of the observation *step t returned*,
-    the final observation where step t ended an episode. With Gymnasium's next-step
-    autoreset it is: the following row is the reset step, which acted on that final
-    observation; the advantage computed for that row is meaningless and must be masked out.
+    ``values[t + 1]`` (or ``last_value``) is V of the observation *step t returned*. With same-step
+    autoreset (the course's envs) that is already the next episode's first observation where step
+    t ended an episode, so V of it must not enter step t's delta: :func:`collect_rollout` adds
+    ``gamma * V(final observation)`` to a truncated step's reward and flags the step as terminated,
+    and :func:`train` passes ``truncated`` all False. A ``truncated`` step here bootstraps from
+    ``values[t + 1]``, which is right only where that row acted on the episode's own final observation.
 
     Returns:
         (T, ...) float advantages; the value targets are ``advantages + values``.
