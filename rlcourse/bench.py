@@ -315,7 +315,7 @@ def _median_range(values: list, unit: str = "", integer: bool = False) -> str:
         return "n/a"
     numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if not numbers:
-        return ", ".join(map(str, values))
+        return ", ".join(dict.fromkeys(map(str, values)))  # each distinct text once, in seed order
     def fmt(value: float) -> str:
         return f"{value:,.0f}" if integer or abs(value) >= 100 else f"{value:.3g}"
 

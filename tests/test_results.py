@@ -226,3 +226,11 @@ def test_a_time_to_target_needs_its_target_and_both_numbers(tmp_path, monkeypatc
         rlcourse.record_result("01", env_steps=1, wall_time_s=1, seed=0, target="x >= 0", time_to_target_s=3.0)
     with pytest.raises(ValueError, match="needs the target"):
         rlcourse.record_result("01", env_steps=1, wall_time_s=1, seed=0, time_to_target_s=3.0, env_steps_to_target=9)
+
+
+def test_a_text_metric_shows_each_distinct_value_once(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    for seed, best in enumerate(("64 envs", "64 envs", "256 envs")):
+        rlcourse.record_result("04", env_steps=1, wall_time_s=1, seed=seed, best=best)
+    assert "best: 64 envs, 256 envs |" in results_table(read_results(tmp_path))

@@ -450,9 +450,9 @@ class ArmReachVectorEnv(BatchedVectorEnv):
     Autoreset is same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``): when an episode
     ends, ``step`` returns the first observation of the next one, ``info["final_obs"]``
     and ``info["final_info"]`` hold the last observation and info of the one that ended, and
-    the top-level ``info`` holds the new one's reset info there (its ``distance``; ``is_success``
-    is zero with its mask ``info["_is_success"]`` False), as Gymnasium's ``SyncVectorEnv``.
-    All episodes last 200 steps, so the sub-envs end theirs together.
+    the top-level ``info`` holds the new one's reset info, as Gymnasium's ``SyncVectorEnv``.
+    All episodes last 200 steps, so the sub-envs end theirs together: at that step the top level
+    holds only ``distance`` (and its mask), the other keys being in ``info["final_info"]``.
 
     ``copy.deepcopy`` gives a second batch in the same state (the same arms, targets, step
     counts and random generators), which continues exactly as this one would.
