@@ -314,26 +314,39 @@ class PongInputs:
         return np.concatenate(parts, axis=2).reshape(len(frames), self.size).astype(np.int8)
 
     def __call__(self, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """N screens -> the nonzero inputs of :meth:`dense`, as (rows (nnz,) in 0..N-1,
-        columns (nnz,) in 0..D-1, values (nnz,) float32), rows in increasing order; a block
-        with several lit pixels appears once per pixel (``embedding_bag`` sums them)."""
-        pixels = self.pixel_inputs(frames)
-        flat = np.flatnonzero(pixels != 0)  # (much faster on booleans than on int8)
-        rows, columns = np.divmod(flat, pixels.shape[1])
-        values = pixels.ravel()[flat].astype(np.float32)
-        if self.block_sizes == (1,):
-            return rows, columns, values
-        image, pixel = np.divmod(columns, FRAME_SIZE)
-        row, column = np.divmod(pixel, 80)
-        expanded = np.stack(
-            [
-                image * self.image_size + offset + (row // k) * (80 // k) + column // k
-                for k, offset in zip(self.block_sizes, self.block_offsets)
-            ],
-            axis=1,
-        )  # (nnz, number of block sizes): rows stay in order when flattened
-        count = len(self.block_sizes)
-        return np.repeat(rows, count), expanded.ravel(), np.repeat(values, count)
+        """N screens -> the nonzero inputs of :meth:`dense`, as :func:`block_sparse_inputs` gives them."""
+        return block_sparse_inputs(self.pixel_inputs(frames), self.block_sizes)
+
+
+def block_sparse_inputs(pixels: np.ndarray, block_sizes: Sequence[int] = (1,)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel inputs -> the nonzero entries of :meth:`PongInputs.dense`'s inputs (pixels, then block sums).
+
+    Args:
+        pixels: (N, images * 6400) int8, :meth:`PongInputs.pixel_inputs`'s output (or a replay
+            memory's stored copy of it).
+        block_sizes: as :class:`PongInputs`'s.
+
+    Returns:
+        (rows (nnz,) in 0..N-1, columns (nnz,) in 0..D-1, values (nnz,) float32), rows in
+        increasing order; a block with several lit pixels appears once per pixel
+        (``embedding_bag`` sums them).
+    """
+    flat = np.flatnonzero(pixels != 0)  # (much faster on booleans than on int8)
+    rows, columns = np.divmod(flat, pixels.shape[1])
+    values = pixels.ravel()[flat].astype(np.float32)
+    block_sizes = tuple(int(k) for k in block_sizes)
+    if block_sizes == (1,):
+        return rows, columns, values
+    offsets = np.cumsum([0] + [(80 // k) ** 2 for k in block_sizes])
+    image_size = int(offsets[-1])
+    image, pixel = np.divmod(columns, FRAME_SIZE)
+    row, column = np.divmod(pixel, 80)
+    expanded = np.stack(
+        [image * image_size + offset + (row // k) * (80 // k) + column // k for k, offset in zip(block_sizes, offsets)],
+        axis=1,
+    )  # (nnz, number of block sizes): rows stay in order when flattened
+    count = len(block_sizes)
+    return np.repeat(rows, count), expanded.ravel(), np.repeat(values, count)
 
 
 def sparse_batch(
@@ -417,8 +430,14 @@ def evaluate(
 ) -> list[float]:
     """Returns of ``games`` full games of PixelPong (``config.env_kwargs``; seeds ``seed``,
     ``seed + 1``, ...), taking the most likely action (``greedy``) or sampling."""
-    env = PixelPongEnv(**config.env_kwargs)
     player = PolicyPlayer(policy, config, greedy=greedy, generator=torch.Generator().manual_seed(seed))
+    return play_games(player, config.env_kwargs, games, seed)
+
+
+def play_games(player, env_kwargs: dict, games: int, seed: int) -> list[float]:
+    """Returns of ``games`` full games of ``PixelPongEnv(**env_kwargs)`` (seeds ``seed``, ``seed + 1``, ...)
+    played by ``player(frame) -> env action``, whose ``reset()`` is called before each game."""
+    env = PixelPongEnv(**env_kwargs)
     returns = []
     for game in range(games):
         player.reset()
@@ -706,19 +725,25 @@ class _Games:
 
     The training loop keeps one group in its own process and, with ``num_workers=2``, a
     second group in a worker process (:func:`_games_worker`), so both cores step games.
+    ``config`` is read for ``env_kwargs``, ``input_kind`` and ``block_sizes`` (a :class:`TrainConfig`,
+    or DQN's config, which has the same fields). ``encoding`` is what :meth:`encode` gives:
+    ``"sparse"`` (the nonzero inputs) or ``"pixels"`` (:meth:`PongInputs.pixel_inputs`).
     """
 
     def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
-                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame) -> None:
+                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame, encoding: str = "sparse") -> None:
+        if encoding not in ("sparse", "pixels"):
+            raise ValueError(f"encoding must be 'sparse' or 'pixels', got {encoding!r}")
+        self.encoding = encoding
         self.envs = [PixelPongEnv(**config.env_kwargs) for _ in range(count)]
         self.inputs = PongInputs(config.input_kind, count, config.block_sizes, preprocess)
         self.actions_table = np.array(actions)
         self.frames = [env.reset(seed=first_seed + i)[0] for i, env in enumerate(self.envs)]
         self.game_returns = np.zeros(count)
 
-    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The nonzero inputs of the current screens (see :class:`PongInputs`)."""
-        return self.inputs(self.frames)
+    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray:
+        """The current screens as inputs: nonzero entries, or (count, images * 6400) int8 pixels."""
+        return self.inputs(self.frames) if self.encoding == "sparse" else self.inputs.pixel_inputs(self.frames)
 
     def step(self, choices: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[float]]:
         """Plays action indices (count,); returns (rewards, truncated, returns of finished games)."""
@@ -746,10 +771,10 @@ class _Games:
 
 
 def _games_worker(connection, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
-                  preprocess: Callable[[np.ndarray], np.ndarray]) -> None:
+                  preprocess: Callable[[np.ndarray], np.ndarray], encoding: str) -> None:
     """Runs a :class:`_Games` in a worker process: receive choices, send back the step's
     results and the next inputs; ``None`` ends it."""
-    games = _Games(config, actions, first_seed, count, preprocess)
+    games = _Games(config, actions, first_seed, count, preprocess, encoding)
     connection.send(games.encode())
     while True:
         choices = connection.recv()
@@ -764,18 +789,19 @@ class _WorkerGames:
     """A :class:`_Games` in a worker process, behind the same interface (the pipe hidden)."""
 
     def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
-                 preprocess: Callable[[np.ndarray], np.ndarray]) -> None:
+                 preprocess: Callable[[np.ndarray], np.ndarray], encoding: str = "sparse") -> None:
         import multiprocessing
 
         context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
         self.count = count
         self._connection, worker_end = context.Pipe()
-        self._process = context.Process(target=_games_worker, args=(worker_end, config, actions, first_seed, count, preprocess),
+        self._process = context.Process(target=_games_worker, args=(worker_end, config, actions, first_seed, count, preprocess,
+                                                                          encoding),
                                         daemon=True)
         self._process.start()
         self._inputs = self._connection.recv()
 
-    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray:
         return self._inputs
 
     def begin_step(self, choices: np.ndarray) -> None:
@@ -794,20 +820,25 @@ class _WorkerGames:
 
 
 class _GameGroups:
-    """All N games: one :class:`_Games` here and, with ``num_workers=2``, a :class:`_WorkerGames`."""
+    """All N games: one :class:`_Games` here and, with ``num_workers=2``, a :class:`_WorkerGames`.
+
+    ``config`` is read for ``num_envs`` and ``num_workers`` too; ``encoding`` as :class:`_Games`'s."""
 
     def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int,
-                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame) -> None:
+                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame, encoding: str = "sparse") -> None:
         local_count = config.num_envs if config.num_workers == 1 else config.num_envs // 2
-        self.groups: list = [_Games(config, actions, first_seed, local_count, preprocess)]
+        self.encoding = encoding
+        self.groups: list = [_Games(config, actions, first_seed, local_count, preprocess, encoding)]
         if config.num_workers == 2:
             self.groups.append(_WorkerGames(config, actions, first_seed + local_count, config.num_envs - local_count,
-                                            preprocess))
+                                            preprocess, encoding))
         self.counts = [local_count, config.num_envs - local_count][: len(self.groups)]
 
-    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The nonzero inputs of all N screens, as :meth:`_Games.encode` (rows 0..N-1)."""
+    def encode(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray:
+        """The inputs of all N screens, as :meth:`_Games.encode` (rows 0..N-1)."""
         parts = [group.encode() for group in self.groups]
+        if self.encoding == "pixels":
+            return np.concatenate(parts)
         first_rows = np.cumsum([0, *self.counts[:-1]])
         return (np.concatenate([rows + first for (rows, _, _), first in zip(parts, first_rows)]),
                 np.concatenate([columns for _, columns, _ in parts]), np.concatenate([values for *_, values in parts]))
