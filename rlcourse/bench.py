@@ -337,7 +337,8 @@ def update_readme(table: str, readme: Path = REPO_ROOT / "README.md") -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rlcourse.bench", description=__doc__.split("\n")[0])
     parser.add_argument("lessons", nargs="*", help="lesson numbers such as 00 01 (default: all)")
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds (default: 0)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds (default: 0). 0-2 tuned the lessons' settings and 3-4 went into lesson 03's research: "
+                             "for a seed nobody tuned on, use 100 and up (CONTRIBUTING.md)")
     parser.add_argument("--timeout", type=int, default=3600, help="seconds allowed per notebook cell")
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs at once (each then gets cpus/jobs threads; wall times are per run)")

@@ -1,6 +1,7 @@
-"""Train a REINFORCE agent on rlcourse/PixelPong-v0 and evaluate it over 10 games.
+"""Train a REINFORCE or a DQN agent on rlcourse/PixelPong-v0 and evaluate it over 10 games.
 
     python scripts/train_pong.py --config improved --seed 0 --minutes 20 --out /tmp/pong/run0
+    python scripts/train_pong.py --config dqn --seed 0 --env-steps 2000000 --minutes 60 --out /tmp/pong/dqn0
 
 Writes OUT.json (config, history, evaluation returns, wall time, env steps) and OUT.pt (weights).
 """
@@ -18,17 +19,26 @@ import time
 import numpy as np
 import torch
 
-from rlcourse.algos.policy_gradient import TrainConfig, evaluate, save_policy, train
+from rlcourse.algos import dqn
+from rlcourse.algos import policy_gradient as pg
 from rlcourse.checkpoints import atomic_write_bytes
 
+# --config NAME -> (the algorithm's module, its config, how to save what it trained)
+CONFIGS = {
+    "plain": (pg, pg.TrainConfig.plain, pg.save_policy),
+    "improved": (pg, pg.TrainConfig, pg.save_policy),
+    "dqn": (dqn, dqn.DQNConfig, dqn.save_q_network),
+    "dqn-plain": (dqn, dqn.DQNConfig.plain, dqn.save_q_network),
+}
 
-def parse_overrides(items: list[str]) -> dict[str, object]:
-    """``["learning_rate=3e-4", ...]`` -> ``{"learning_rate": 0.0003, ...}``: TrainConfig fields, Python literals only.
+
+def parse_overrides(items: list[str], config_class: type = pg.TrainConfig) -> dict[str, object]:
+    """``["learning_rate=3e-4", ...]`` -> ``{"learning_rate": 0.0003, ...}``: the config's fields, Python literals only.
 
     The values are read with ``ast.literal_eval`` (numbers, strings, tuples, True/False/None),
     never run as code.
     """
-    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    fields = {f.name for f in dataclasses.fields(config_class)}
     changes = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -36,7 +46,7 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
         if not sep or not name:
             raise ValueError(f"--set {item!r}: write NAME=VALUE, e.g. --set learning_rate=3e-4")
         if name not in fields:
-            raise ValueError(f"--set {item!r}: TrainConfig has no field {name!r} (fields: {', '.join(sorted(fields))})")
+            raise ValueError(f"--set {item!r}: {config_class.__name__} has no field {name!r} (fields: {', '.join(sorted(fields))})")
         try:
             changes[name] = ast.literal_eval(value.strip())
         except (ValueError, SyntaxError):
@@ -47,34 +57,35 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--config", choices=("plain", "improved"), default="improved")
+    parser.add_argument("--config", choices=tuple(CONFIGS), default="improved")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--minutes", type=float, default=20.0, help="wall-time budget of the training")
     parser.add_argument("--env-steps", type=int, default=None, help="env-step budget (instead of / as well as minutes)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--eval-games", type=int, default=10)
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="override a TrainConfig field, e.g. --set learning_rate=3e-4 (Python literal)")
+                        help="override a field of the config, e.g. --set learning_rate=3e-4 (Python literal)")
     parser.add_argument("--out", required=True, help="path prefix of the .json and .pt written")
     args = parser.parse_args()
 
     torch.set_num_threads(args.threads)
+    algorithm, make_config, save = CONFIGS[args.config]
+    config_class = make_config if isinstance(make_config, type) else make_config.__self__
     try:
-        changes = parse_overrides(args.set)
+        config = make_config(**parse_overrides(args.set, config_class))
     except ValueError as error:
         parser.error(str(error))
-    config = TrainConfig.plain(**changes) if args.config == "plain" else TrainConfig(**changes)
     print(config, flush=True)
 
     start = time.perf_counter()
-    policy, history = train(
+    policy, history = algorithm.train(
         config, seed=args.seed, max_seconds=args.minutes * 60, max_env_steps=args.env_steps,
         progress=False, log_every_seconds=30,
     )
     train_seconds = time.perf_counter() - start
-    save_policy(policy, args.out + ".pt")
+    save(policy, args.out + ".pt")
     eval_start = time.perf_counter()
-    returns = evaluate(policy, config, games=args.eval_games)
+    returns = algorithm.evaluate(policy, config, games=args.eval_games)
     eval_seconds = time.perf_counter() - eval_start
     print(f"eval over {len(returns)} games: mean {np.mean(returns):.2f} returns {returns} "
           f"(train {train_seconds:.0f}s, {history.env_steps[-1] if history.env_steps else 0} steps; "

@@ -470,6 +470,9 @@ def test_train_pongs_overrides_are_literals_never_code(tmp_path):
         script.parse_overrides(["lr=1e-3"])
     with pytest.raises(ValueError, match="write NAME=VALUE"):
         script.parse_overrides(["learning_rate"])
+    assert script.parse_overrides(["env_steps_per_update=8"], script.dqn.DQNConfig) == {"env_steps_per_update": 8}
+    with pytest.raises(ValueError, match="DQNConfig has no field 'value_baseline'"):
+        script.parse_overrides(["value_baseline=False"], script.dqn.DQNConfig)
 
 
 def test_real_atari_pong_is_made_without_the_ales_banner():
