@@ -224,3 +224,17 @@ def test_evaluation_plays_greedy_games_and_checkpoints_round_trip(tmp_path):
     pg.save_policy(pg.PolicyNetwork(100, 4), tmp_path / "policy.pt")
     with pytest.raises(CheckpointError, match="not a Q-network"):
         dqn.load_q_network(tmp_path / "policy.pt")
+
+
+# ---- real Atari Pong ------------------------------------------------------------------------
+def test_both_trainers_play_real_atari_pong_and_are_the_same_for_the_same_seed():
+    config = dqn.DQNConfig(**{**SMALL, "game": "ale_pong", "learning_starts": 64})
+    first, history = dqn.train(config, seed=1, max_env_steps=320, progress=False)
+    second, _ = dqn.train(config, seed=1, max_env_steps=320, progress=False)
+    assert history.updates[-1] > 0
+    assert all(torch.equal(a, b) for a, b in zip(first.state_dict().values(), second.state_dict().values()))
+    pg_config = pg.TrainConfig(game="ale_pong", num_envs=4, batch_steps=100, hidden_size=8)
+    _, pg_history = pg.train(pg_config, max_env_steps=400, progress=False)
+    assert len(pg_history.env_steps) >= 2 and pg_history.env_steps[-1] > 300  # it updated on real Pong
+    with pytest.raises(ValueError, match="game must be one of"):
+        dqn.DQNConfig(game="pong")

@@ -51,16 +51,18 @@ from torch import nn
 from rlcourse.algos.policy_gradient import (
     DOWN,
     FRAME_SIZE,
+    GAMES,
     UP,
     PolicyNetwork,
     PongInputs,
     _GameGroups,
     block_sparse_inputs,
-    play_games,
+    game_env,
     sparse_batch,
 )
 from rlcourse.budgets import TrainingBudget
 from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
+from rlcourse.evaluation import evaluate as evaluate_policy
 from rlcourse.progress import BudgetBar
 
 RECENT_GAMES = 20  # the history's and the progress bar's return: the mean of the last this many finished games
@@ -108,6 +110,8 @@ class DQNConfig:
     """double DQN's target (the online network picks the next action, the target network values it)"""
     env_kwargs: dict = field(default_factory=dict)
     """keyword arguments of :class:`~rlcourse.envs.pixel_pong.PixelPongEnv` (default difficulty if empty)"""
+    game: str = "pixel_pong"
+    """``"pixel_pong"`` or ``"ale_pong"`` (real Atari Pong; ``num_workers`` is then the number of ale-py's threads)"""
     input_kind: str = "frame_and_difference"
     """what the network sees (fixed: the replay memory stores the frame and the previous one)"""
 
@@ -120,6 +124,8 @@ class DQNConfig:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)!r}")
         if self.num_workers not in (1, 2):
             raise ValueError(f"num_workers must be 1 or 2, got {self.num_workers!r}")
+        if self.game not in GAMES:
+            raise ValueError(f"game must be one of {GAMES}, got {self.game!r}")
         if not (0.0 <= self.epsilon_end <= 1.0 and 0.0 <= self.epsilon_start <= 1.0):
             raise ValueError(f"epsilon_start and epsilon_end must be probabilities in [0, 1], got "
                              f"{self.epsilon_start!r} and {self.epsilon_end!r}")
@@ -581,9 +587,9 @@ class QPlayer:
 
 
 def evaluate(q_network: QNetwork, config: DQNConfig, games: int = 10, seed: int = 10_000) -> list[float]:
-    """Returns of ``games`` full games of PixelPong (``config.env_kwargs``; seeds ``seed``, ``seed + 1``, ...),
+    """Returns of ``games`` full games of the config's game (``game_env``; seeds ``seed``, ``seed + 1``, ...),
     taking the greedy action."""
-    return play_games(QPlayer(q_network, config), config.env_kwargs, games, seed)
+    return evaluate_policy(game_env(config), QPlayer(q_network, config), episodes=games, seed=seed).returns
 
 
 # ---- checkpoints: weights only --------------------------------------------------------------

@@ -40,6 +40,7 @@ from torch import nn
 from rlcourse.budgets import TrainingBudget
 from rlcourse.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
 from rlcourse.envs.pixel_pong import PixelPongEnv
+from rlcourse.evaluation import evaluate as evaluate_policy
 from rlcourse.progress import BudgetBar
 
 FRAME_SIZE = 80 * 80  # pixels in one preprocessed frame
@@ -428,21 +429,24 @@ class PolicyPlayer:
 def evaluate(
     policy: PolicyNetwork, config: TrainConfig, games: int = 10, seed: int = 10_000, greedy: bool = True
 ) -> list[float]:
-    """Returns of ``games`` full games of PixelPong (``config.env_kwargs``; seeds ``seed``,
+    """Returns of ``games`` full games of the config's game (:func:`game_env`; seeds ``seed``,
     ``seed + 1``, ...), taking the most likely action (``greedy``) or sampling."""
     player = PolicyPlayer(policy, config, greedy=greedy, generator=torch.Generator().manual_seed(seed))
-    return play_games(player, config.env_kwargs, games, seed)
+    return evaluate_policy(game_env(config), player, episodes=games, seed=seed).returns
 
 
-def play_games(player, env_kwargs: dict, games: int, seed: int) -> list[float]:
-    """Returns of ``games`` full games of ``PixelPongEnv(**env_kwargs)`` (seeds ``seed``, ``seed + 1``, ...)
-    played by ``player(frame) -> env action``, whose ``reset()`` is called before each game."""
-    env = PixelPongEnv(**env_kwargs)
-    returns = []
-    for game in range(games):
-        player.reset()
-        returns.append(play_game(env, player, seed=seed + game)[0])
-    return returns
+GAMES = ("pixel_pong", "ale_pong")
+
+
+def game_env(config: TrainConfig):
+    """One env of the game ``config`` trains on: ``PixelPongEnv(**config.env_kwargs)`` or real Pong (``ALE/Pong-v5``)."""
+    if config.game not in GAMES:
+        raise ValueError(f"game must be one of {GAMES}, got {config.game!r}")
+    if config.game == "ale_pong":
+        from rlcourse.envs.atari import make_ale
+
+        return make_ale("ALE/Pong-v5")
+    return PixelPongEnv(**config.env_kwargs)
 
 
 # ---- one update: from a batch of finished points to one optimiser step -----------------------
@@ -598,6 +602,9 @@ class TrainConfig:
     its reward is known)."""
     env_kwargs: dict = field(default_factory=dict)
     """keyword arguments of :class:`PixelPongEnv` (default difficulty if empty)."""
+    game: str = "pixel_pong"
+    """``"pixel_pong"`` (:class:`PixelPongEnv` with ``env_kwargs``) or ``"ale_pong"`` (real Atari Pong,
+    ``ALE/Pong-v5``'s settings; ``num_workers`` is then the number of ale-py's threads)."""
 
     @classmethod
     def plain(cls, **changes: Any) -> TrainConfig:
@@ -819,6 +826,48 @@ class _WorkerGames:
             self._process.terminate()
 
 
+class _AtariGames(_Games):
+    """N games of real Atari Pong in ale-py's C++ vector env (:func:`~rlcourse.envs.atari.make_pong_vector_env`),
+    behind :class:`_Games`'s interface; ``config.num_workers`` C++ threads step them."""
+
+    def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int, count: int,
+                 preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame, encoding: str = "sparse") -> None:
+        from rlcourse.envs.atari import make_pong_vector_env
+
+        if encoding not in ("sparse", "pixels"):
+            raise ValueError(f"encoding must be 'sparse' or 'pixels', got {encoding!r}")
+        self.encoding = encoding
+        self.envs = make_pong_vector_env(count, num_threads=config.num_workers)
+        self.inputs = PongInputs(config.input_kind, count, config.block_sizes, preprocess)
+        self.actions_table = np.array(actions, dtype=np.int64)
+        screens, _ = self.envs.reset(seed=first_seed)
+        self.frames = list(screens[:, 0])
+        self.game_returns = np.zeros(count)
+
+    def begin_step(self, choices: np.ndarray) -> None:
+        """Send the actions: the C++ threads step the games while this process goes on."""
+        self.envs.send(self.actions_table[choices])
+
+    def end_step(self) -> tuple[np.ndarray, np.ndarray, list[float]]:
+        screens, rewards, terminated, cut, _ = self.envs.recv()
+        rewards = np.asarray(rewards, np.float32)
+        self.game_returns += rewards
+        ended = np.flatnonzero(terminated | cut)
+        finished = [float(self.game_returns[i]) for i in ended]
+        self.game_returns[ended] = 0.0
+        for i in ended:  # same-step autoreset: the screen is the next game's first
+            self.inputs.reset(int(i))
+        self.frames = list(screens[:, 0])
+        return rewards, np.asarray(cut & ~terminated), finished
+
+    def step(self, choices: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[float]]:
+        self.begin_step(choices)
+        return self.end_step()
+
+    def close(self) -> None:
+        self.envs.close()
+
+
 class _GameGroups:
     """All N games: one :class:`_Games` here and, with ``num_workers=2``, a :class:`_WorkerGames`.
 
@@ -826,9 +875,13 @@ class _GameGroups:
 
     def __init__(self, config: TrainConfig, actions: Sequence[int], first_seed: int,
                  preprocess: Callable[[np.ndarray], np.ndarray] = preprocess_frame, encoding: str = "sparse") -> None:
-        local_count = config.num_envs if config.num_workers == 1 else config.num_envs // 2
         self.encoding = encoding
-        self.groups: list = [_Games(config, actions, first_seed, local_count, preprocess, encoding)]
+        if config.game == "ale_pong":  # one C++ vector env, its own threads
+            self.groups: list = [_AtariGames(config, actions, first_seed, config.num_envs, preprocess, encoding)]
+            self.counts = [config.num_envs]
+            return
+        local_count = config.num_envs if config.num_workers == 1 else config.num_envs // 2
+        self.groups = [_Games(config, actions, first_seed, local_count, preprocess, encoding)]
         if config.num_workers == 2:
             self.groups.append(_WorkerGames(config, actions, first_seed + local_count, config.num_envs - local_count,
                                             preprocess, encoding))
