@@ -204,10 +204,11 @@ def test_ball_tracker_moves_towards_the_ball():
     assert pg.ball_tracker_action(env._screen.copy()) == pg.DOWN
 
 
-def test_play_game_and_evaluate_return_game_scores():
-    env = PixelPongEnv(points_to_win=2)
-    total, steps = pg.play_game(env, pg.ball_tracker_action, seed=0)
-    assert -2 <= total <= 2 and steps > 0
+def test_evaluate_returns_game_scores_and_real_pong_takes_no_pixel_pong_settings():
+    result = rlcourse.evaluate(PixelPongEnv(points_to_win=2), pg.ball_tracker_action, episodes=1, seed=0)
+    assert -2 <= result.returns[0] <= 2 and result.lengths[0] > 0
+    with pytest.raises(ValueError, match="env_kwargs are PixelPong's"):
+        pg.game_env(pg.TrainConfig(game="ale_pong", env_kwargs=dict(points_to_win=2)))
     config = pg.TrainConfig(env_kwargs=dict(points_to_win=2))
     returns = pg.evaluate(pg.make_policy(config), config, games=2)
     assert len(returns) == 2 and all(-2 <= r <= 2 for r in returns)

@@ -563,7 +563,7 @@ def train(
 
 # ---- playing and evaluation -----------------------------------------------------------------
 class QPlayer:
-    """``choose_action(frame)`` for ``play_game``: the greedy action of a trained Q-network.
+    """``choose_action(frame)`` for ``rlcourse.evaluate``: the greedy action of a trained Q-network.
 
     Args:
         q_network: the network.

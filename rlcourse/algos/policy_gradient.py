@@ -389,20 +389,8 @@ def ball_tracker_action(frame: np.ndarray) -> int:
     return NOOP
 
 
-def play_game(env, choose_action: Callable[[np.ndarray], int], seed: int | None = None) -> tuple[float, int]:
-    """Plays one game with ``choose_action(frame) -> env action``; returns (return, steps)."""
-    frame, _ = env.reset(seed=seed)
-    total, steps = 0.0, 0
-    while True:
-        frame, reward, terminated, truncated, _ = env.step(choose_action(frame))
-        total += reward
-        steps += 1
-        if terminated or truncated:
-            return total, steps
-
-
 class PolicyPlayer:
-    """``choose_action(frame)`` for :func:`play_game` from a trained network.
+    """``choose_action(frame)`` for ``rlcourse.evaluate`` from a trained network.
 
     Args:
         policy: the network.
@@ -444,6 +432,10 @@ def game_env(config: TrainConfig):
         raise ValueError(f"game must be one of {GAMES}, got {config.game!r}")
     if config.game == "ale_pong":
         from rlcourse.envs.atari import make_ale
+
+        if config.env_kwargs:
+            raise ValueError(f"env_kwargs are PixelPong's; real Atari Pong takes none (got {config.env_kwargs!r}): "
+                             "leave env_kwargs empty with game='ale_pong'")
 
         return make_ale("ALE/Pong-v5")
     return PixelPongEnv(**config.env_kwargs)
