@@ -6,6 +6,7 @@ Usage::
     python -m rlcourse.bench 00 01 --seeds 0 1 2  # chosen lessons and seeds
     python -m rlcourse.bench 01 --seeds 0 1 --jobs 2  # two runs at once, one core each
     python -m rlcourse.bench 02-ale --seeds 0 1 2  # lesson 02's hour of real Atari Pong, an entry of its own
+    python -m rlcourse.bench 01-ale --seeds 0      # the same hour for lesson 01's REINFORCE (the comparison)
     python -m rlcourse.bench --table-only --readme # re-print the table from results/, update README
     python -m rlcourse.bench 01 03 --seeds 0 1 2 --ray            # as Ray tasks on a Ray instance started here
     python -m rlcourse.bench --seeds 0 1 2 --ray ray://head:10001  # ... or on an existing cluster (or RAY_ADDRESS)
@@ -61,6 +62,11 @@ class ScriptEntry:
 
 
 SCRIPT_ENTRIES: dict[str, ScriptEntry] = {
+    # lesson 01's REINFORCE (the improved agent, value baseline) for the same hour: the other agent measured there
+    "01-ale": ScriptEntry("scripts/train_pong.py",
+                          ("--config", "improved", "--set", "game='ale_pong'", "--set", "num_workers=2", "--minutes",
+                           "60", "--eval-games", "10", "--record", "01-ale"),
+                          ("--minutes", "0.05", "--eval-games", "1")),
     # lesson 02's last section at full length: DQN on ALE/Pong-v5 for 60 minutes, then 10 greedy evaluation games
     "02-ale": ScriptEntry("scripts/train_pong.py",
                           ("--config", "dqn", "--set", "game='ale_pong'", "--set", "num_workers=2", "--minutes", "60",
@@ -110,7 +116,8 @@ def run_script_entry(name: str, seed: int, results_dir: Path, threads: int | Non
     folder = runs_dir("bench")
     log = folder / f"{name}_seed{seed}.log"
     command = [sys.executable, str(REPO_ROOT / entry.script), *entry.arguments, *(entry.quick_arguments if quick else ()),
-               "--seed", str(seed), "--threads", str(threads or 1), "--out", str(folder / f"{name}_seed{seed}")]
+               "--seed", str(seed), "--threads", str(threads or 1), "--out", str(folder / f"{name}_seed{seed}"),
+               "--overwrite"]  # the benchmark's own scratch copy of the run, replaced as the executed notebooks are
     env = dict(os.environ, RLCOURSE_QUICK="1" if quick else "0", RLCOURSE_SEED=str(seed),
                **{RESULTS_VARIABLE: str(results_dir)})
     start = time.perf_counter()
@@ -290,7 +297,9 @@ HEADLINES: dict[str, list[tuple[str, str, str, str]]] = {
     "00": [("eval_return", "evaluation return (1,000 = pole balanced throughout)", "1,000", "number")],
     "01": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "number")],
     "02": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "number")],
-    "02-ale": [("eval_return", "real Atari Pong (ALE/Pong-v5): mean return over 10 games", ">= 0 after 60 min",
+    "01-ale": [("eval_return", "real Atari Pong (ALE/Pong-v5), lesson 01's REINFORCE: mean return over 10 games",
+                ">= 0 after 60 min", "number")],
+    "02-ale": [("eval_return", "real Atari Pong (ALE/Pong-v5), lesson 02's DQN: mean return over 10 games", ">= 0 after 60 min",
                 "number")],
     "03": [("percent_of_pd", "return, % of the PD controller's, 10 unseen starts", ">= 90% within 20 min", "%"),
            ("crashes", "crashes in those flights", "0", "number"),

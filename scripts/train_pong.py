@@ -6,7 +6,10 @@
 
 Writes OUT.pt (the weights) every ``--checkpoint-minutes`` of training and at its end, then OUT.json (config,
 history, evaluation returns, wall time, env steps). Stopped early, continue from the last weights with
-``--resume OUT.pt`` (the weights only: a resumed DQN refills its replay memory and explores at its final epsilon). With
+``--resume OUT.pt`` (the weights only: a resumed DQN refills its replay memory and explores at its final epsilon), and a
+budget of its own: give ``--minutes`` the time still wanted. Resumed in place (the same ``--out``), the earlier run's
+OUT.json is kept inside the new one (``earlier_runs``). An ``--out`` that holds another run's files is refused unless
+``--overwrite`` says to replace them, so an hour of training is never lost to a command typed twice. With
 ``--record NAME`` it also writes a benchmark record ``NAME_seed<seed>.json`` into the results folder
 (``rlcourse.record_result``; the benchmark's entry ``02-ale`` runs this script so).
 """
@@ -20,6 +23,7 @@ import json
 import os
 import platform
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -62,6 +66,29 @@ def parse_overrides(items: list[str], config_class: type = pg.TrainConfig) -> di
     return changes
 
 
+def check_out(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[dict]:
+    """Refuse an ``--out`` that holds an earlier run's files, unless ``--overwrite`` or resuming that run in place.
+
+    Returns the earlier runs' records to keep in the new OUT.json: resumed in place, the earlier OUT.json (and the
+    runs it kept) come first; otherwise none.
+    """
+    weights, record = Path(args.out + ".pt"), Path(args.out + ".json")
+    in_place = args.resume is not None and Path(args.resume).resolve() == weights.resolve()
+    if not in_place and not args.overwrite and (weights.exists() or record.exists()):
+        found = " and ".join(str(path) for path in (weights, record) if path.exists())
+        parser.error(f"--out {args.out}: {found} already exist (an earlier run). Continue that run with "
+                     f"--resume {weights} --out {args.out}, choose another --out, or add --overwrite to replace it.")
+    if not in_place or not record.exists():
+        return []
+    try:
+        earlier = json.loads(record.read_text())
+        runs = earlier.pop("earlier_runs", None) or []
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as error:
+        parser.error(f"--out {args.out}: {record} is not this script's record ({type(error).__name__}: {error}); "
+                     "move it away to keep it, or add --overwrite to replace it.")
+    return [*runs, earlier]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", choices=tuple(CONFIGS), default="improved")
@@ -80,6 +107,8 @@ def main() -> None:
     parser.add_argument("--record", metavar="NAME", default=None,
                         help="also write the benchmark record NAME_seed<seed>.json into the results folder "
                              "(RLCOURSE_RESULTS_DIR), e.g. --record 02-ale")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the files of an earlier run at --out (otherwise refused, unless resuming it)")
     args = parser.parse_args()
     if args.eval_games < 1:
         parser.error(f"--eval-games must be at least 1, got {args.eval_games}")
@@ -93,6 +122,7 @@ def main() -> None:
         config = make_config(**parse_overrides(args.set, config_class))
     except ValueError as error:
         parser.error(str(error))
+    earlier_runs = check_out(parser, args)
     start_from = {}
     if args.resume:
         try:
@@ -119,11 +149,11 @@ def main() -> None:
           f"(train {train_seconds:.0f}s, {history.env_steps[-1] if history.env_steps else 0} steps; "
           f"eval {eval_seconds:.0f}s)", flush=True)
     record = {
-        "config": dataclasses.asdict(config), "seed": args.seed, "train_seconds": train_seconds,
+        "config_name": args.config, "config": dataclasses.asdict(config), "seed": args.seed, "train_seconds": train_seconds,
         "env_steps": history.env_steps[-1] if history.env_steps else 0,
         "eval_returns": returns, "eval_mean": float(np.mean(returns)), "eval_seconds": eval_seconds,
         "history": history.as_dict(), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "torch_threads": args.threads, "resumed_from": args.resume,
+        "torch_threads": args.threads, "resumed_from": args.resume, "earlier_runs": earlier_runs,
     }
     atomic_write_bytes(args.out + ".json", json.dumps(record).encode())
     if args.record:

@@ -17,6 +17,7 @@ def folders(tmp_path, monkeypatch):
 def test_real_pong_is_an_entry_of_its_own_after_lesson_02():
     names = [bench._entry_name(entry) for entry in bench.benchmark_entries()]
     assert names.index("02-ale") == names.index("02_dqn_pong.ipynb") + 1
+    assert names.index("01-ale") == names.index("01_policy_gradient_pong.ipynb") + 1
     assert bench.benchmark_entries(["02-ale"]) == ["02-ale"]
     assert [bench._entry_name(e) for e in bench.benchmark_entries(["02-ale", "01"])] == \
         ["01_policy_gradient_pong.ipynb", "02-ale"]

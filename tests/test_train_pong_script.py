@@ -33,3 +33,23 @@ def test_a_resume_from_something_else_is_a_clear_error_before_any_training(tmp_p
     assert "Traceback" not in result.stderr and not (tmp_path / "c.json").exists()
     result = train_pong("--config", "dqn", "--checkpoint-minutes", "0", "--out", str(tmp_path / "d"))
     assert result.returncode == 2 and "--checkpoint-minutes must be more than 0" in result.stderr
+
+
+def test_an_earlier_run_is_never_overwritten_unless_asked_and_a_resume_in_place_keeps_its_record(tmp_path):
+    out = str(tmp_path / "run")
+    first = train_pong("--config", "plain", "--env-steps", "500", "--eval-games", "1", "--out", out)
+    assert first.returncode == 0, first.stderr
+    weights_before = (tmp_path / "run.pt").read_bytes()
+    again = train_pong("--config", "plain", "--env-steps", "500", "--eval-games", "1", "--out", out)
+    assert again.returncode == 2 and "already exist (an earlier run)" in again.stderr
+    assert f"--resume {out}.pt --out {out}" in again.stderr and "Traceback" not in again.stderr
+    assert (tmp_path / "run.pt").read_bytes() == weights_before
+    resumed = train_pong("--config", "plain", "--env-steps", "500", "--eval-games", "1", "--resume", out + ".pt",
+                         "--out", out)
+    assert resumed.returncode == 0, resumed.stderr
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["resumed_from"] == out + ".pt" and len(record["earlier_runs"]) == 1
+    assert record["earlier_runs"][0]["resumed_from"] is None and len(record["earlier_runs"][0]["eval_returns"]) == 1
+    replaced = train_pong("--config", "plain", "--env-steps", "500", "--eval-games", "1", "--out", out, "--overwrite")
+    assert replaced.returncode == 0, replaced.stderr
+    assert json.loads((tmp_path / "run.json").read_text())["earlier_runs"] == []
