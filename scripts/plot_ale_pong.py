@@ -1,12 +1,12 @@
 """Real Atari Pong's learning curves: the training games' return over games played and over wall time.
 
     python scripts/plot_ale_pong.py runs/bench/02-ale_seed0.json runs/bench/02-ale_seed1.json runs/bench/02-ale_seed2.json \
-        --out results/02-ale_curves
+        runs/bench/01-ale_seed0.json --out results/02-ale_curves
 
-Reads what ``scripts/train_pong.py`` wrote for each run (OUT.json: config, seed, history) and writes
-OUT.png (two panels: against games played, with Karpathy's reported pace marked, and against minutes
-of training) and OUT.json (each seed's curve: env steps, wall time, games, mean return of the last 20
-games), small enough to keep in results/.
+Reads what ``scripts/train_pong.py`` wrote for each run (OUT.json: config, seed, history), DQN's or REINFORCE's
+(dashed), and writes OUT.png (two panels: against games played, with Karpathy's reported pace marked, and against
+minutes of training) and OUT.json (each run's curve, keyed ``dqn_seed0`` and so on: env steps, wall time, games,
+mean return of the last 20 games), small enough to keep in results/.
 """
 
 from __future__ import annotations
@@ -35,8 +35,12 @@ def read_run(path: Path) -> dict:
     try:
         record = json.loads(Path(path).read_text())
         history = record["history"]
-        return {"seed": record["seed"], "eval_mean": record["eval_mean"], **{k: history[k] for k in CURVE_FIELDS}}
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as error:
+        agent = "REINFORCE" if record.get("config_name", "dqn").startswith(("plain", "improved")) else "DQN"
+        if "config_name" not in record and "value_baseline" in record.get("config", {}):  # written before config_name
+            agent = "REINFORCE"
+        return {"agent": agent, "seed": record["seed"], "eval_mean": record["eval_mean"],
+                **{k: history[k] for k in CURVE_FIELDS}}
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, AttributeError) as error:
         raise SystemExit(f"{path} is not what scripts/train_pong.py writes (OUT.json with a history): "
                          f"{type(error).__name__}: {error}") from None
 
@@ -46,14 +50,15 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path, help="OUT.json files of scripts/train_pong.py")
     parser.add_argument("--out", required=True, help="path prefix of the .png and .json written")
     args = parser.parse_args()
-    runs = sorted((read_run(path) for path in args.runs), key=lambda run: run["seed"])
+    runs = sorted((read_run(path) for path in args.runs), key=lambda run: (run["agent"], run["seed"]))
 
     figure, (by_games, by_minutes) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for run in runs:
-        label = f"seed {run['seed']} (10 evaluation games: {run['eval_mean']:+.1f})"
+        label = f"{run['agent']}, seed {run['seed']} (10 evaluation games: {run['eval_mean']:+.1f})"
         returns = [float("nan") if r is None else r for r in run["mean_return"]]
-        by_games.plot(run["games"], returns, label=label)
-        by_minutes.plot([t / 60 for t in run["wall_time_s"]], returns, label=label)
+        style = {"label": label, "linestyle": "--" if run["agent"] == "REINFORCE" else "-"}
+        by_games.plot(run["games"], returns, **style)
+        by_minutes.plot([t / 60 for t in run["wall_time_s"]], returns, **style)
     by_games.axvline(KARPATHY_GAMES, color="grey", linestyle="--")
     by_games.text(KARPATHY_GAMES, -19, " Karpathy's REINFORCE:\n about even after\n ~8,000 games\n (three nights)",
                   color="grey", fontsize=8, va="bottom")
@@ -67,11 +72,12 @@ def main() -> None:
         axes.set_ylim(-21.5, 21.5)
         axes.grid(alpha=0.3)
     by_minutes.legend(loc="lower right", fontsize=8)
-    figure.suptitle("DQN on real Atari Pong (ALE/Pong-v5, frameskip 4, sticky actions 0.25) from pixels")
+    agents = " and ".join(sorted({run["agent"] for run in runs}))
+    figure.suptitle(f"{agents} on real Atari Pong (ALE/Pong-v5, frameskip 4, sticky actions 0.25) from pixels")
     image = io.BytesIO()
     figure.savefig(image, format="png", dpi=110)
     atomic_write_bytes(args.out + ".png", image.getvalue())
-    curves = {str(run["seed"]): {"eval_mean": run["eval_mean"], **{k: run[k] for k in CURVE_FIELDS[:3]},
+    curves = {f"{run['agent'].lower()}_seed{run['seed']}": {"eval_mean": run["eval_mean"], **{k: run[k] for k in CURVE_FIELDS[:3]},
                                  "mean_return": [None if r is None or math.isnan(r) else round(r, 2)
                                                  for r in run["mean_return"]]} for run in runs}
     atomic_write_bytes(args.out + ".json", json.dumps(curves).encode())

@@ -22,7 +22,19 @@ def test_it_writes_the_figure_and_the_curves(tmp_path):
                    capture_output=True)
     assert (tmp_path / "curves.png").read_bytes().startswith(b"\x89PNG")
     curves = json.loads((tmp_path / "curves.json").read_text())  # strict JSON: no NaN
-    assert list(curves) == ["0", "1"] and curves["0"]["mean_return"] == [None, -20.5, -19.0]
+    assert list(curves) == ["dqn_seed0", "dqn_seed1"] and curves["dqn_seed0"]["mean_return"] == [None, -20.5, -19.0]
+
+
+def test_reinforce_runs_are_told_apart_from_dqn_runs(tmp_path):
+    dqn_run = fake_run(tmp_path / "dqn.json", 0)
+    pg_run = fake_run(tmp_path / "pg.json", 0)
+    pg_run.write_text(json.dumps(json.loads(pg_run.read_text()) | {"config_name": "improved"}))
+    older_pg_run = fake_run(tmp_path / "older.json", 1)  # written before train_pong.py named its config
+    older_pg_run.write_text(json.dumps(json.loads(older_pg_run.read_text()) | {"config": {"value_baseline": True}}))
+    subprocess.run([sys.executable, SCRIPT, str(pg_run), str(dqn_run), str(older_pg_run), "--out",
+                    str(tmp_path / "curves")], check=True, capture_output=True)
+    assert list(json.loads((tmp_path / "curves.json").read_text())) == ["dqn_seed0", "reinforce_seed0",
+                                                                        "reinforce_seed1"]
 
 
 def test_a_file_that_is_not_a_run_is_named_in_the_error(tmp_path):
