@@ -16,6 +16,7 @@ agents under the output folder.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -41,8 +42,14 @@ def main() -> None:
     parser.add_argument("--default-steps", type=int, default=4_000_000)
     parser.add_argument("--hard-steps", type=int, default=2_000_000)
     parser.add_argument("--ent-coef", type=float, default=0.0)
+    parser.add_argument("--hard-ent-coef", type=float, default=None,
+                        help="the hard stage's entropy bonus (default: --ent-coef)")
     parser.add_argument("--restart-std", type=float, default=None,
                         help="hard stage: raise the policy's std to at least this first")
+    parser.add_argument("--min-std", type=float, default=None,
+                        help="hard stage: after every update, raise the policy's std to at least this (a floor)")
+    parser.add_argument("--target-kl", type=float, default=None,
+                        help="hard stage: PPOConfig.target_kl (stop an update's epochs when the KL passes it)")
     parser.add_argument("--evals", type=int, default=4, help="evaluations per stage")
     parser.add_argument("--from-default", type=Path, help="skip the default stage: continue this agent")
     parser.add_argument("--threads", type=int, default=1, help="physics threads per vector env")
@@ -50,8 +57,11 @@ def main() -> None:
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     config = ppo.PPOConfig(num_envs=64, num_steps=64, num_minibatches=8, ent_coef=args.ent_coef)
+    hard_config = dataclasses.replace(
+        config, ent_coef=args.ent_coef if args.hard_ent_coef is None else args.hard_ent_coef,
+        target_kl=args.target_kl)
     record: dict = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
-                    "config": str(config)}
+                    "config": str(config), "hard_config": str(hard_config)}
 
     def save() -> None:
         atomic_write_bytes(args.out / "result.json", json.dumps(record, indent=1).encode())
@@ -60,11 +70,14 @@ def main() -> None:
         result = evaluate_vector_env(envs, agent.policy, episodes=EVAL_EPISODES, seed=EVAL_SEED)
         return {"success": result.success_rate, "collisions": result.collision_rate}
 
-    def stage(name: str, envs, eval_envs, seed: int, steps: int, agent):
+    def stage(name: str, config, envs, eval_envs, seed: int, steps: int, agent, min_std=None):
         marks = [round(steps * k / args.evals) for k in range(1, args.evals + 1)]
         evaluations, log_std, start = [], [], time.time()
 
         def callback(history, current) -> None:
+            if min_std is not None:  # a floor on the std, applied after every update
+                with torch.no_grad():
+                    current.actor_log_std.clamp_(min=math.log(min_std))
             log_std.append([history.env_steps[-1], *current.actor_log_std.detach().tolist()])
             while marks and history.env_steps[-1] >= marks[0]:
                 marks.pop(0)
@@ -86,7 +99,7 @@ def main() -> None:
     if args.from_default:
         agent = ppo.load_agent(args.from_default)
     else:
-        agent = stage("default", DiffDriveNavVectorEnv(64, nthread=args.threads),
+        agent = stage("default", config, DiffDriveNavVectorEnv(64, nthread=args.threads),
                       DiffDriveNavVectorEnv(50, nthread=args.threads), args.seed, args.default_steps, None)
         ppo.save_agent(agent, args.out / "default_agent.pt")
     record["hard_zero_shot"] = evaluate(DiffDriveNavVectorEnv(50, nthread=args.threads, level="hard"), agent)
@@ -96,8 +109,8 @@ def main() -> None:
         with torch.no_grad():
             widened.actor_log_std.clamp_(min=math.log(args.restart_std))
     hard_kwargs = dict(nthread=args.threads, level="hard", stall_input=True)
-    hard = stage("hard", DiffDriveNavVectorEnv(64, **hard_kwargs), DiffDriveNavVectorEnv(50, **hard_kwargs),
-                 args.seed + 1, args.hard_steps, widened)
+    hard = stage("hard", hard_config, DiffDriveNavVectorEnv(64, **hard_kwargs),
+                 DiffDriveNavVectorEnv(50, **hard_kwargs), args.seed + 1, args.hard_steps, widened, args.min_std)
     ppo.save_agent(hard, args.out / "hard_agent.pt")
 
 
