@@ -106,7 +106,8 @@ def main() -> None:
                         help="start from these weights (an OUT.pt of an earlier run with the same --config)")
     parser.add_argument("--record", metavar="NAME", default=None,
                         help="also write the benchmark record NAME_seed<seed>.json into the results folder "
-                             "(RLCOURSE_RESULTS_DIR), e.g. --record 02-ale")
+                             "(RLCOURSE_RESULTS_DIR, else runs/results/; the benchmark sets it to results/), "
+                             "e.g. --record 02-ale")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the files of an earlier run at --out (otherwise refused, unless resuming it)")
     args = parser.parse_args()
