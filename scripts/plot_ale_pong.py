@@ -35,9 +35,9 @@ def read_run(path: Path) -> dict:
     try:
         record = json.loads(Path(path).read_text())
         history = record["history"]
-        agent = "REINFORCE" if record.get("config_name", "dqn").startswith(("plain", "improved")) else "DQN"
-        if "config_name" not in record and "value_baseline" in record.get("config", {}):  # written before config_name
-            agent = "REINFORCE"
+        # --config of train_pong.py; records written before it named its config tell REINFORCE by its config's fields
+        config_name = record.get("config_name") or ("improved" if "value_baseline" in record.get("config", {}) else "dqn")
+        agent = "DQN" if config_name.startswith("dqn") else "REINFORCE"
         return {"agent": agent, "seed": record["seed"], "eval_mean": record["eval_mean"],
                 **{k: history[k] for k in CURVE_FIELDS}}
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, AttributeError) as error:

@@ -11,7 +11,7 @@ budget of its own: give ``--minutes`` the time still wanted. Resumed in place (t
 OUT.json is kept inside the new one (``earlier_runs``). An ``--out`` that holds another run's files is refused unless
 ``--overwrite`` says to replace them, so an hour of training is never lost to a command typed twice. With
 ``--record NAME`` it also writes a benchmark record ``NAME_seed<seed>.json`` into the results folder
-(``rlcourse.record_result``; the benchmark's entry ``02-ale`` runs this script so).
+(``rlcourse.record_result``; the benchmark's entries ``01-ale`` and ``02-ale`` run this script so).
 """
 
 from __future__ import annotations
