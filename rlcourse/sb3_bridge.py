@@ -137,8 +137,12 @@ def sb3_ppo_settings(config: PPOConfig, num_envs: int) -> dict:
     (``ppo.value_loss`` takes the larger of the clipped and unclipped squared errors, times 0.5).
 
     Raises:
-        ValueError: B = num_envs * num_steps does not split into ``num_minibatches`` equal minibatches.
+        ValueError: B = num_envs * num_steps does not split into ``num_minibatches`` equal minibatches, or the
+            config has a ``min_std`` (SB3's PPO has no floor under the std).
     """
+    if config.min_std is not None:
+        raise ValueError(f"SB3's PPO has no floor under the policy's std: compare it with a config whose min_std is "
+                         f"None (dataclasses.replace(config, min_std=None)), not {config.min_std}")
     batch = num_envs * config.num_steps
     if batch % config.num_minibatches:
         raise ValueError(f"a rollout of {num_envs} envs x {config.num_steps} steps = {batch} transitions does not "

@@ -297,3 +297,20 @@ def test_the_rollouts_actions_come_from_the_generator_it_is_given():
     third = collect_rollout(envs, agent, inputs, 4, 0.99, torch.Generator().manual_seed(7))
     assert torch.equal(first.actions, second.actions) and torch.equal(first.actions, third.actions)
     assert first.actions.abs().max() > 1.0  # kept as sampled, beyond the bounds the envs were given
+
+
+def test_min_std_is_a_floor_under_the_policys_std_after_every_update():
+    stds = {}
+    for floor in (None, 0.5):
+        config = dataclasses.replace(SMALL, init_log_std=-1.0, min_std=floor)  # starts at std 0.37, below the floor
+        seen = stds[floor] = []
+        train(Bandit, config, seed=0, max_env_steps=4 * 32 * 6, progress=False,
+              callback=lambda history, agent, seen=seen: seen.append(agent.actor_log_std.exp().min().item()))
+    assert min(stds[0.5]) == pytest.approx(0.5) and min(stds[0.5]) >= 0.5 - 1e-6  # raised at the first update, held
+    assert max(stds[None]) < 0.5  # without the floor the bandit's std stays below it
+
+
+@pytest.mark.parametrize("floor", [0.0, -0.2])
+def test_a_min_std_that_is_not_positive_is_a_clear_error(floor):
+    with pytest.raises(ValueError, match="min_std must be a positive std"):
+        train(Bandit, dataclasses.replace(SMALL, min_std=floor), seed=0, max_env_steps=128, progress=False)

@@ -117,6 +117,8 @@ def test_settings_are_the_course_config_in_sb3_terms():
 def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError, match="does not split into 3 equal minibatches"):
         sb3_bridge.sb3_ppo_settings(ppo.PPOConfig(num_steps=8, num_minibatches=3), num_envs=2)
+    with pytest.raises(ValueError, match="SB3's PPO has no floor under the policy's std"):
+        sb3_bridge.sb3_ppo_settings(ppo.PPOConfig(min_std=0.2), num_envs=16)
     with pytest.raises(ValueError, match="give a budget"):
         sb3_bridge.train_sb3_ppo(AlternatingEnv, CONFIG, num_envs=2)
     with pytest.raises(ValueError, match="num_envs must be a positive integer"):

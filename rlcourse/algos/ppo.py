@@ -64,6 +64,8 @@ class PPOConfig:
     """clip the value's change per update to +-clip_coef too (PPO's original code does)"""
     ent_coef: float = 0.0
     """weight of the entropy bonus (more: more exploration)"""
+    min_std: float | None = None
+    """a floor under the policy's std, applied by ``train`` after every update (None: none): it keeps exploring"""
     vf_coef: float = 0.5
     """weight of the value loss"""
     max_grad_norm: float = 0.5
@@ -571,6 +573,8 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
         The agent (use ``agent.policy`` to act) and the :class:`History` of the updates.
     """
     config = config or PPOConfig()
+    if config.min_std is not None and not config.min_std > 0:
+        raise ValueError(f"PPOConfig.min_std must be a positive std (or None for no floor), got {config.min_std}")
     envs = env if isinstance(env, gym.vector.VectorEnv) else make_vector_env(env, config.num_envs)
     owns_envs = envs is not env
     mode = envs.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
@@ -630,6 +634,9 @@ def train(env: Callable[[], gym.Env] | gym.vector.VectorEnv, config: PPOConfig |
                           torch.as_tensor(returns.reshape(-1), dtype=torch.float32))
             stats = functions.update(agent, optimizer, batch, config, generator, policy_loss=functions.policy_loss,
                                      value_loss=functions.value_loss)
+            if config.min_std is not None:  # the floor: sigma = exp(log_std) >= min_std in every action entry
+                with torch.no_grad():
+                    agent.actor_log_std.clamp_(min=float(np.log(config.min_std)))
             target_var = batch.returns.var().item()
             explained = float("nan") if target_var == 0 else 1 - (batch.returns - batch.values).var().item() / target_var
 
