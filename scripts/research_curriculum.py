@@ -1,16 +1,16 @@
 """Lesson 04's curriculum on env-step budgets, with evaluations along the way (the research of issue 24).
 
-    python scripts/research_curriculum.py runs/research/ent005 --seed 3 --ent-coef 0.005
-    python scripts/research_curriculum.py runs/research/hard4m --hard-steps 4000000 \
-        --from-default runs/research/ent005/default_agent.pt
+    python scripts/research_curriculum.py runs/research/s100 --seed 100
+    python scripts/research_curriculum.py runs/research/s100_no_floor --seed 100 --hard-steps 4000000 --min-std 0 \
+        --from-default runs/research/s100/default_agent.pt
 
-The default level trains for ``--default-steps`` (the learning rate decays over them as over the lesson's
-wall time), then the lesson's hard stage: the agent widened to the stalled input (``ppo.with_new_inputs``)
-trains on the hard level for ``--hard-steps`` with seed + 1. Every ``--evals``-th of a stage, the deterministic
-policy is evaluated on the lesson's 500 unseen layouts (seeds from 100000). Steps budgets make the numbers
-independent of the machine's speed and of other jobs, so two runs can share the cores. Writes ``result.json``
-(the evaluations, the policy's log std along the way, a thinned history, after every evaluation) and the two
-agents under the output folder.
+The defaults are the lesson's settings. The default level trains for ``--default-steps`` (the learning rate
+decays over them as over the lesson's wall time), then the lesson's hard stage: the agent widened to the
+stalled input (``ppo.with_new_inputs``) trains on the hard level for ``--hard-steps`` with seed + 1. Every
+``--evals``-th of a stage, the deterministic policy is evaluated on the lesson's 500 unseen layouts (seeds
+from 100000). Steps budgets make the numbers independent of the machine's speed and of other jobs, so two runs
+can share the cores. Writes ``result.json`` (the evaluations, the policy's log std along the way, a thinned
+history, after every evaluation) and the two agents under the output folder.
 """
 
 from __future__ import annotations
@@ -41,13 +41,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--default-steps", type=int, default=4_000_000)
     parser.add_argument("--hard-steps", type=int, default=2_000_000)
-    parser.add_argument("--ent-coef", type=float, default=0.0)
-    parser.add_argument("--hard-ent-coef", type=float, default=None,
-                        help="the hard stage's entropy bonus (default: --ent-coef)")
+    parser.add_argument("--ent-coef", type=float, default=0.005, help="the entropy bonus (the lesson's: 0.005)")
+    parser.add_argument("--hard-ent-coef", type=float, default=0.01,
+                        help="the hard stage's entropy bonus (the lesson's: 0.01)")
     parser.add_argument("--restart-std", type=float, default=None,
                         help="hard stage: raise the policy's std to at least this first")
-    parser.add_argument("--min-std", type=float, default=None,
-                        help="hard stage: after every update, raise the policy's std to at least this (a floor)")
+    parser.add_argument("--min-std", type=float, default=0.2,
+                        help="hard stage: PPOConfig.min_std, a floor under the policy's std (the lesson's: 0.2; "
+                             "0: none)")
     parser.add_argument("--target-kl", type=float, default=None,
                         help="hard stage: PPOConfig.target_kl (stop an update's epochs when the KL passes it)")
     parser.add_argument("--evals", type=int, default=4, help="evaluations per stage")
@@ -57,9 +58,8 @@ def main() -> None:
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     config = ppo.PPOConfig(num_envs=64, num_steps=64, num_minibatches=8, ent_coef=args.ent_coef)
-    hard_config = dataclasses.replace(
-        config, ent_coef=args.ent_coef if args.hard_ent_coef is None else args.hard_ent_coef,
-        target_kl=args.target_kl)
+    hard_config = dataclasses.replace(config, ent_coef=args.hard_ent_coef, min_std=args.min_std or None,
+                                      target_kl=args.target_kl)
     record: dict = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
                     "config": str(config), "hard_config": str(hard_config)}
 
@@ -70,14 +70,11 @@ def main() -> None:
         result = evaluate_vector_env(envs, agent.policy, episodes=EVAL_EPISODES, seed=EVAL_SEED)
         return {"success": result.success_rate, "collisions": result.collision_rate}
 
-    def stage(name: str, config, envs, eval_envs, seed: int, steps: int, agent, min_std=None):
+    def stage(name: str, config, envs, eval_envs, seed: int, steps: int, agent):
         marks = [round(steps * k / args.evals) for k in range(1, args.evals + 1)]
         evaluations, log_std, start = [], [], time.time()
 
         def callback(history, current) -> None:
-            if min_std is not None:  # a floor on the std, applied after every update
-                with torch.no_grad():
-                    current.actor_log_std.clamp_(min=math.log(min_std))
             log_std.append([history.env_steps[-1], *current.actor_log_std.detach().tolist()])
             while marks and history.env_steps[-1] >= marks[0]:
                 marks.pop(0)
@@ -110,7 +107,7 @@ def main() -> None:
             widened.actor_log_std.clamp_(min=math.log(args.restart_std))
     hard_kwargs = dict(nthread=args.threads, level="hard", stall_input=True)
     hard = stage("hard", hard_config, DiffDriveNavVectorEnv(64, **hard_kwargs),
-                 DiffDriveNavVectorEnv(50, **hard_kwargs), args.seed + 1, args.hard_steps, widened, args.min_std)
+                 DiffDriveNavVectorEnv(50, **hard_kwargs), args.seed + 1, args.hard_steps, widened)
     ppo.save_agent(hard, args.out / "hard_agent.pt")
 
 
