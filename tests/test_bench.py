@@ -1,7 +1,9 @@
 """The benchmark's entries: lesson notebooks, and scripts for what does not fit a lesson's budget (real Atari Pong)."""
 
 import json
+import re
 
+import nbformat
 import pytest
 
 from rlcourse import bench
@@ -23,6 +25,14 @@ def test_real_pong_is_an_entry_of_its_own_after_lesson_02():
         ["01_policy_gradient_pong.ipynb", "02-ale"]
     with pytest.raises(SystemExit, match="No lesson '02-atari'.*02-ale"):
         bench.benchmark_entries(["02-atari"])
+
+
+def test_every_lesson_records_its_results_under_its_own_number():
+    """A renumbered lesson must not go on writing (and overwriting) another lesson's records."""
+    for path in bench.lesson_notebooks():
+        code = "\n".join(cell.source for cell in nbformat.read(path, as_version=4).cells if cell.cell_type == "code")
+        names = re.findall(r"record_result\(\s*\"([^\"]+)\"", code)
+        assert names == [path.name[:2]], f"{path.name} calls record_result for lesson(s) {names}, not {path.name[:2]}"
 
 
 def test_the_real_pong_entry_in_quick_mode_writes_its_record(folders, capsys):
