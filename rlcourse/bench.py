@@ -2,14 +2,17 @@
 
 Usage::
 
-    python -m rlcourse.bench                      # every lesson, seed 0
-    python -m rlcourse.bench 00 01 --seeds 0 1 2  # chosen lessons and seeds
-    python -m rlcourse.bench 01 --seeds 0 1 --jobs 2  # two runs at once, one core each
-    python -m rlcourse.bench 02-ale --seeds 0 1 2  # lesson 02's hour of real Atari Pong, an entry of its own
-    python -m rlcourse.bench 01-ale --seeds 0      # the same hour for lesson 01's REINFORCE (the comparison)
+    python -m rlcourse.bench                      # every lesson, seeds 100 101 102 (FRESH_SEEDS)
+    python -m rlcourse.bench 00 01 --seeds 100    # chosen lessons and seeds
+    python -m rlcourse.bench 01 --seeds 100 101 --jobs 2  # two runs at once, one core each
+    python -m rlcourse.bench 02-ale               # lesson 02's hour of real Atari Pong, an entry of its own
+    python -m rlcourse.bench 01-ale --seeds 100   # the same hour for lesson 01's REINFORCE (the comparison)
     python -m rlcourse.bench --table-only --readme # re-print the table from results/, update README
-    python -m rlcourse.bench 01 03 --seeds 0 1 2 --ray            # as Ray tasks on a Ray instance started here
-    python -m rlcourse.bench --seeds 0 1 2 --ray ray://head:10001  # ... or on an existing cluster (or RAY_ADDRESS)
+    python -m rlcourse.bench 01 03 --ray          # as Ray tasks on a Ray instance started here
+    python -m rlcourse.bench --ray ray://head:10001  # ... or on an existing cluster (or RAY_ADDRESS)
+
+The default seeds are ones no lesson's settings were tuned on (:data:`FRESH_SEEDS`); tuning and research
+use :data:`TUNING_SEEDS`, so a benchmark record says how a lesson does on a seed it has not seen.
 
 Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
 ``RLCOURSE_SEED=<seed>`` and ``RLCOURSE_RESULTS_DIR=results/``; the lesson's own
@@ -45,6 +48,10 @@ from rlcourse.checkpoints import atomic_write_bytes
 from rlcourse.paths import REPO_ROOT, runs_dir
 from rlcourse.results import RESULTS_VARIABLE, ResultsError, read_results
 
+FRESH_SEEDS = (100, 101, 102)
+"""the benchmark's default seeds, the README's: no lesson's settings were tuned on them"""
+TUNING_SEEDS = (0, 1, 2, 3, 4)
+"""the seeds settings were chosen on (0-2 every lesson's, 3-4 lesson 04's research): kept apart from FRESH_SEEDS"""
 README_BEGIN = "<!-- results table: written by python -m rlcourse.bench --readme -->"
 README_END = "<!-- end of results table -->"
 
@@ -410,12 +417,16 @@ def update_readme(table: str, readme: Path = REPO_ROOT / "README.md") -> None:
     atomic_write_bytes(readme, f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}".encode())
 
 
-def main(argv: list[str] | None = None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m rlcourse.bench``."""
     parser = argparse.ArgumentParser(prog="python -m rlcourse.bench", description=__doc__.split("\n")[0])
     parser.add_argument("lessons", nargs="*", help="lesson numbers such as 00 01, or an entry of a lesson's own such as "
                                                     f"02-ale ({', '.join(SCRIPT_ENTRIES)}; default: all of them)")
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds (default: 0). 0-2 tuned the lessons' settings and 3-4 went into lesson 04's research: "
-                             "for a seed nobody tuned on, use 100 and up (CONTRIBUTING.md)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=list(FRESH_SEEDS),
+                        help=f"training seeds (default: {' '.join(map(str, FRESH_SEEDS))}, seeds no setting was tuned "
+                             f"on). Settings are chosen on {TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]} (0-2 tuned the lessons' "
+                             "settings, 3-4 went into lesson 04's research); seeds from 100 up only measure "
+                             "(CONTRIBUTING.md)")
     parser.add_argument("--timeout", type=int, default=3600, help="seconds allowed per notebook cell")
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs at once (each then gets cpus/jobs threads; wall times are per run)")
@@ -428,7 +439,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpus-per-run", type=int, default=2, help="CPUs each Ray task asks for (default: 2)")
     parser.add_argument("--table-only", action="store_true", help="do not run; tabulate what results/ holds")
     parser.add_argument("--readme", action="store_true", help="also write the table into README.md")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
     args.results_dir = args.results_dir.resolve()  # the kernels and scripts run in other folders
     args.results_dir.mkdir(parents=True, exist_ok=True)
     failures: list[str] = []

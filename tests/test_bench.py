@@ -27,6 +27,15 @@ def test_real_pong_is_an_entry_of_its_own_after_lesson_02():
         bench.benchmark_entries(["02-atari"])
 
 
+def test_the_default_seeds_are_ones_no_setting_was_tuned_on():
+    """Issue 24: the README's records come from seeds tuning never saw, and the help says which seeds are whose."""
+    parser = bench.make_parser()
+    assert parser.parse_args([]).seeds == list(bench.FRESH_SEEDS)
+    assert not set(bench.FRESH_SEEDS) & set(bench.TUNING_SEEDS)
+    assert "default: 100 101 102" in " ".join(parser.format_help().split())
+    assert parser.parse_args(["--seeds", "3"]).seeds == [3]
+
+
 def test_every_lesson_records_its_results_under_its_own_number():
     """A renumbered lesson must not go on writing (and overwriting) another lesson's records."""
     for path in bench.lesson_notebooks():
