@@ -60,7 +60,7 @@ def test_a_failing_script_entry_says_where_its_output_is(folders, monkeypatch, t
     monkeypatch.setitem(bench.SCRIPT_ENTRIES, "02-broken", bench.ScriptEntry(str(script), (), ()))
     with pytest.raises(RuntimeError, match=r"(?s)exited with status 3; its output is in .*02-broken_seed0.log.*"
                                            r"the reason it broke"):
-        bench.main(["02-broken", "--quick", "--results-dir", str(folders / "results")])
+        bench.main(["02-broken", "--seeds", "0", "--quick", "--results-dir", str(folders / "results")])
 
 
 def test_ray_is_refused_for_a_script_entry_in_words(folders):
@@ -73,6 +73,6 @@ def test_a_relative_results_folder_means_the_same_folder_to_the_script(folders, 
     script.write_text("import os\nprint('results in', os.environ['RLCOURSE_RESULTS_DIR'])\n")
     monkeypatch.setitem(bench.SCRIPT_ENTRIES, "02-where", bench.ScriptEntry(str(script), (), ()))
     monkeypatch.chdir(tmp_path)  # the script itself runs in the repository's root
-    assert bench.main(["02-where", "--quick", "--results-dir", "mine"]) == 0
+    assert bench.main(["02-where", "--seeds", "0", "--quick", "--results-dir", "mine"]) == 0
     log = (tmp_path / "runs" / "bench" / "02-where_seed0.log").read_text()
     assert f"results in {tmp_path / 'mine'}" in log
