@@ -194,6 +194,16 @@ def reach_reward(distance: np.ndarray, action: np.ndarray, previous_action: np.n
     return terms
 
 
+def gripper_distance(target_pos: np.ndarray, gripper_pos: np.ndarray) -> np.ndarray:
+    """(N, 3), (N, 3) -> (N,): the gripper-to-target distance (m) of N envs.
+
+    The single env and the batched one both call this on (N, 3) rows (the single env with N = 1), so their
+    distances agree to the last bit: a 1-D ``np.linalg.norm`` takes another path (a dot product) that can round
+    differently on some CPUs.
+    """
+    return np.linalg.norm(target_pos - gripper_pos, axis=1)
+
+
 def reach_success(distance: np.ndarray, angle: np.ndarray | None = None, *, max_distance: float,
                   max_angle: float = SUCCESS_ANGLE) -> np.ndarray:
     """(N,) bool: within ``max_distance`` m of the target (and, given ``angle``, within ``max_angle`` rad of its orientation)."""
@@ -387,7 +397,7 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
 
     def _outcomes(self, qvel, gripper_pos, gripper_xmat, target_pos, target_xmat, action, previous_action, steps):
         """Reward (N,), truncated (N,) and the info dict of arrays for N envs after their step."""
-        distance = np.linalg.norm(target_pos - gripper_pos, axis=1)
+        distance = gripper_distance(target_pos, gripper_pos)
         angle = orientation_error(gripper_xmat, target_xmat)[1] if self.task == "pose" else None
         terms = self.functions.reward(distance, action, previous_action, qvel, self.reward_weights, angle)
         reward = np.asarray(sum(terms.values()), dtype=np.float64)
@@ -416,7 +426,7 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
         self._previous_action = np.zeros(7)
         self._steps = 0
         self._started = True
-        distance = float(np.linalg.norm(self._target_pos - self.data.site_xpos[self.site]))
+        distance = float(gripper_distance(self._target_pos[None], self.data.site_xpos[self.site][None])[0])
         return self._observation(), {"distance": distance}
 
     def step(self, action):
@@ -527,7 +537,7 @@ class ArmReachVectorEnv(BatchedVectorEnv):
 
     def _reset_info(self, ids: np.ndarray, observations: np.ndarray) -> dict[str, np.ndarray]:
         """``{"distance": (len(ids),)}``: gripper to target at the start, as ``ArmReachEnv.reset`` reports."""
-        return {"distance": np.linalg.norm(self._target_pos[ids] - self._site_xpos[ids, self.env.site], axis=1)}
+        return {"distance": gripper_distance(self._target_pos[ids], self._site_xpos[ids, self.env.site])}
 
     def step(self, actions):
         if not self._rngs:
