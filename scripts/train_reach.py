@@ -1,6 +1,7 @@
 """Research runs for lesson 05: PPO on the batched arm, then 1000 held-out targets.
 
     python scripts/train_reach.py NAME --task position --seconds 60 --envs 256 [--config JSON] [--seed 0]
+    python scripts/train_reach.py NAME --env-steps 466944 ...   # an env-step budget instead of the wall time
 
 Writes runs/reach_research/NAME.json (history, evaluation) and NAME.pt (the agent).
 """
@@ -19,6 +20,9 @@ parser = argparse.ArgumentParser()
 parser.add_argument("name")
 parser.add_argument("--task", default="position")
 parser.add_argument("--seconds", type=float, default=60)
+parser.add_argument("--env-steps", type=int, default=None,
+                    help="train for this many env steps instead of --seconds (a budget that does not depend on the "
+                         "machine's speed)")
 parser.add_argument("--envs", type=int, default=256)
 parser.add_argument("--nthread", type=int, default=1)
 parser.add_argument("--seed", type=int, default=0)
@@ -34,8 +38,8 @@ config = ppo.PPOConfig(**{**defaults, **json.loads(args.config)})
 weights = RewardWeights(**json.loads(args.reward))
 envs = ArmReachVectorEnv(args.envs, nthread=args.nthread, task=args.task, reward_weights=weights)
 start = time.perf_counter()
-agent, history = ppo.train(envs, config, seed=args.seed, max_seconds=args.seconds,
-                           progress=False)
+agent, history = ppo.train(envs, config, seed=args.seed, max_env_steps=args.env_steps,
+                           max_seconds=None if args.env_steps else args.seconds, progress=False)
 train_s = time.perf_counter() - start
 ppo.save_agent(agent, out / f"{args.name}.pt")
 result = evaluate_reach(lambda o: agent.policy(o, deterministic=True), task=args.task, nthread=args.nthread)
