@@ -7,6 +7,7 @@ Usage::
     python -m rlcourse.bench 01 --seeds 100 101 --jobs 2  # two runs at once, one core each
     python -m rlcourse.bench 02-ale               # lesson 02's hour of real Atari Pong, an entry of its own
     python -m rlcourse.bench 01-ale --seeds 100   # the same hour for lesson 01's REINFORCE (the comparison)
+    python -m rlcourse.bench 04 --quick           # quick mode, to try the set-up: seed 100 only
     python -m rlcourse.bench --table-only --readme # re-print the table from results/, update README
     python -m rlcourse.bench 01 03 --ray          # as Ray tasks on a Ray instance started here
     python -m rlcourse.bench --ray ray://head:10001  # ... or on an existing cluster (or RAY_ADDRESS)
@@ -422,9 +423,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m rlcourse.bench", description=__doc__.split("\n")[0])
     parser.add_argument("lessons", nargs="*", help="lesson numbers such as 00 01, or an entry of a lesson's own such as "
                                                     f"02-ale ({', '.join(SCRIPT_ENTRIES)}; default: all of them)")
-    parser.add_argument("--seeds", nargs="+", type=int, default=list(FRESH_SEEDS),
+    parser.add_argument("--seeds", nargs="+", type=int, default=None,
                         help=f"training seeds (default: {' '.join(map(str, FRESH_SEEDS))}, seeds no setting was tuned "
-                             f"on). Settings are chosen on {TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]} (0-2 tuned the lessons' "
+                             f"on; with --quick only the first). Settings are chosen on {TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]} (0-2 tuned the lessons' "
                              "settings, 3-4 went into lesson 04's research); seeds from 100 up only measure "
                              "(CONTRIBUTING.md)")
     parser.add_argument("--timeout", type=int, default=3600, help="seconds allowed per notebook cell")
@@ -442,8 +443,17 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The parsed command line, with the default seeds filled in: :data:`FRESH_SEEDS`, or in quick mode (a try of
+    the set-up, whose records never reach results/) only the first of them."""
     args = make_parser().parse_args(argv)
+    if args.seeds is None:
+        args.seeds = list(FRESH_SEEDS[:1] if args.quick else FRESH_SEEDS)
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_arguments(argv)
     args.results_dir = args.results_dir.resolve()  # the kernels and scripts run in other folders
     args.results_dir.mkdir(parents=True, exist_ok=True)
     failures: list[str] = []

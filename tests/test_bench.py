@@ -30,10 +30,16 @@ def test_real_pong_is_an_entry_of_its_own_after_lesson_02():
 def test_the_default_seeds_are_ones_no_setting_was_tuned_on():
     """Issue 24: the README's records come from seeds tuning never saw, and the help says which seeds are whose."""
     parser = bench.make_parser()
-    assert parser.parse_args([]).seeds == list(bench.FRESH_SEEDS)
+    assert bench.parse_arguments([]).seeds == list(bench.FRESH_SEEDS)
     assert not set(bench.FRESH_SEEDS) & set(bench.TUNING_SEEDS)
     assert "default: 100 101 102" in " ".join(parser.format_help().split())
-    assert parser.parse_args(["--seeds", "3"]).seeds == [3]
+    assert bench.parse_arguments(["--seeds", "3"]).seeds == [3]
+
+
+def test_quick_mode_tries_the_set_up_on_one_seed_unless_told_more():
+    """``--quick`` is a try of the set-up: three quick runs of every lesson would only take three times as long."""
+    assert bench.parse_arguments(["--quick"]).seeds == [bench.FRESH_SEEDS[0]]
+    assert bench.parse_arguments(["--quick", "--seeds", "5", "6"]).seeds == [5, 6]
 
 
 def test_every_lesson_records_its_results_under_its_own_number():
