@@ -27,22 +27,23 @@ QUIZ = Quiz("Self-check: lesson 05", (
         hint="Reread section 3: differentiate $w(1 - \\tanh(d/s))$ and evaluate it at $d = 0$ for each term.",
     ),
     Question(
-        "The sweep gives each env count the same minute. Why do 1024 envs do worse in that minute than 256?",
+        "The sweep gives each env count the same minute. Why can 1024 envs end the minute worse than 256, though "
+        "they collect more env steps in it?",
         choices={
             "a": "1024 envs step slower per env than 256, so they collect fewer env steps in the minute",
             "b": "the samples per second level off while one iteration takes about 4 times longer, so there "
-                 "are about a quarter as many updates, and each step on a 4 times bigger minibatch is little "
-                 "better",
+                 "are far fewer updates, and each step on a 4 times bigger minibatch is little better",
             "c": "with 1024 envs the transitions are too correlated for PPO's clipped objective",
             "d": "1024 envs overfit the 1000 evaluation targets",
         },
         answer="b",
-        explanation="One iteration collects $B = 32N$ transitions and takes 20 gradient steps, each on $8N$ of "
+        explanation="One iteration collects $B = 16N$ transitions and takes 40 gradient steps, each on $2N$ of "
                     "them. At 256 envs most of the time is already the network's, so samples per second barely "
                     "grow with $N$, and the iterations per second fall as $1/N$. Each Adam step moves the "
                     "policy about as much whatever its minibatch, once the gradient's noise is small: "
-                    "fewer steps, less learning in the minute. On a GPU the network's cost per transition is "
-                    "far smaller and the turn comes at thousands of envs.",
+                    "fewer steps, less learning in the minute (on a fast machine both may get enough of them, "
+                    "and tie). On a GPU the network's cost per transition is far smaller and the turn comes at "
+                    "thousands of envs.",
         hint="Reread section 7's optional derivation: count the updates per second as $N$ grows.",
     ),
     Question(
