@@ -118,6 +118,14 @@ def test_vector_env_takes_torch_actions_and_says_what_is_wrong():
         ArmReachVectorEnv(2, render_mode="rgb_array")
     with pytest.raises(ValueError, match="task must be one of"):
         ArmReachEnv(task="grasp")
+    with pytest.raises(TypeError, match=r"reward_weights must be a RewardWeights, got NoneType"):
+        ArmReachVectorEnv(2, nthread=1, reward_weights=None)
+    with pytest.raises(TypeError, match=r"RewardWeights\(\*\*\{'fine_bonus': 0.2\}\)"):
+        ArmReachEnv(reward_weights={"fine_bonus": 0.2})
+    with pytest.raises(TypeError, match="functions must be a ReachFunctions, got function"):
+        ArmReachEnv(functions=reach_reward)
+    with pytest.raises(TypeError, match=r"ReachFunctions.reward must be a function, got NoneType"):
+        ArmReachVectorEnv(2, nthread=1, functions=ReachFunctions(reward=None))
     with pytest.raises(ValueError, match=r"shape \(7,\)"):
         env = ArmReachEnv()
         env.reset(seed=0)

@@ -263,6 +263,28 @@ def _check_task(task: str) -> str:
     return task
 
 
+def _check_reward_weights(reward_weights) -> RewardWeights:
+    if isinstance(reward_weights, RewardWeights):
+        return reward_weights
+    if isinstance(reward_weights, dict):
+        hint = f"pass RewardWeights(**{reward_weights!r}) (a dict's keys are RewardWeights' fields)"
+    else:
+        hint = "pass RewardWeights() for the defaults, or RewardWeights(fine_bonus=0.2) to change one weight"
+    raise TypeError(f"reward_weights must be a RewardWeights, got {type(reward_weights).__name__} "
+                    f"{reward_weights!r}; {hint}")
+
+
+def _check_functions(functions) -> ReachFunctions:
+    if not isinstance(functions, ReachFunctions):
+        raise TypeError(f"functions must be a ReachFunctions, got {type(functions).__name__} {functions!r}; "
+                        "pass ReachFunctions() for the course's, or ReachFunctions(reward=my_reward) for your own")
+    for name in ("observations", "reward", "success"):
+        if not callable(getattr(functions, name)):
+            value = getattr(functions, name)
+            raise TypeError(f"ReachFunctions.{name} must be a function, got {type(value).__name__} {value!r}")
+    return functions
+
+
 # ---- the single env ---------------------------------------------------------------------------
 class ArmReachEnv(MujocoFrameRendering, gym.Env):
     r"""
@@ -356,13 +378,13 @@ class ArmReachEnv(MujocoFrameRendering, gym.Env):
                  width: int = 320, height: int = 320, camera: str = "front",
                  functions: ReachFunctions = ReachFunctions()):
         self.task = _check_task(task)
-        self.functions = functions
+        self.functions = _check_functions(functions)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
         self.data = mujoco.MjData(self.model)
         self.initial_noise = float(initial_noise)
-        self.reward_weights = reward_weights
+        self.reward_weights = _check_reward_weights(reward_weights)
         self.render_mode, self.width, self.height, self.camera = render_mode, width, height, camera
         self.frame_skip = FRAME_SKIP
         self.max_episode_steps = EPISODE_STEPS
