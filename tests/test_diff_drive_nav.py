@@ -369,6 +369,32 @@ def test_the_batched_vector_env_matches_single_envs_step_for_step(level, slowdow
     envs.close()
 
 
+def test_a_deep_copy_of_the_batched_vector_env_continues_the_same_trajectory():
+    import copy
+
+    kwargs = dict(level="hard", max_episode_steps=40, stall_input=True)
+    envs = DiffDriveNavVectorEnv(3, nthread=1, **kwargs)
+    envs.reset(seed=5)
+    rng = np.random.default_rng(2)
+    for _ in range(25):
+        envs.step(rng.uniform(-1, 1, size=(3, 2)).astype(np.float32))
+    twin = copy.deepcopy(envs)
+    assert twin.batch is not envs.batch and twin._qpos is not envs._qpos
+    ended = 0
+    for _ in range(90):  # through autoresets: the copied generators draw the same next layouts
+        actions = rng.uniform(-1, 1, size=(3, 2)).astype(np.float32)
+        obs, reward, terminated, truncated, _ = envs.step(actions)
+        twin_obs, twin_reward, twin_terminated, twin_truncated, _ = twin.step(actions)
+        np.testing.assert_array_equal(obs, twin_obs)
+        np.testing.assert_array_equal(reward, twin_reward)
+        np.testing.assert_array_equal(terminated | truncated, twin_terminated | twin_truncated)
+        ended += int((terminated | truncated).sum())
+    assert ended >= 3
+    twin.step(np.full((3, 2), 0.5, dtype=np.float32))  # the twin steps its own batch: the original is untouched
+    np.testing.assert_array_equal(envs._qpos, envs.batch.bind("qpos"))
+    assert not np.array_equal(envs._qpos, twin._qpos)
+
+
 def test_the_batched_vector_env_explains_bad_input():
     envs = DiffDriveNavVectorEnv(2)
     with pytest.raises(RuntimeError, match="reset"):

@@ -11,7 +11,6 @@ observation (:func:`reach_observations`), the reward (:func:`reach_reward`), the
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -498,7 +497,7 @@ class ArmReachVectorEnv(BatchedVectorEnv):
             ``reward_weights``, ``functions``), not rendering ones; render with a single env.
     """
 
-    _BOUND = ("_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat", "_site_xpos", "_site_xmat")
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat", "_site_xpos", "_site_xmat")
 
     def __init__(self, num_envs: int = 256, nthread: int = 0, output: str = "numpy", **env_kwargs):
         if output not in ("numpy", "torch"):
@@ -512,22 +511,9 @@ class ArmReachVectorEnv(BatchedVectorEnv):
         self._previous_action = np.zeros((self.num_envs, 7))
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
 
-    def __deepcopy__(self, memo) -> ArmReachVectorEnv:
-        twin = ArmReachVectorEnv.__new__(ArmReachVectorEnv)
-        memo[id(self)] = twin
-        for name, value in self.__dict__.items():
-            if name != "batch" and name not in self._BOUND:
-                twin.__dict__[name] = copy.deepcopy(value, memo)
-        twin.batch = mujoco.batch.Batch(twin.env.model, self.num_envs, nthread=self.batch.nthread, persistent=True)
-        twin._bind_fields()
-        for name in self._BOUND[:5]:  # the state and the inputs; the rest follows from them
-            getattr(twin, name)[:] = getattr(self, name)
-        twin.batch.forward()
-        return twin
-
     def _bind_fields(self) -> None:
         """Live views of the batch's fields that the env reads and writes."""
-        for name in self._BOUND:
+        for name in self._VIEWS:
             setattr(self, name, self.batch.bind(name[1:]))
 
     def _reset_envs(self, ids: np.ndarray) -> None:

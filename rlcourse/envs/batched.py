@@ -7,6 +7,7 @@ bookkeeping of same-step autoreset. Each subclass adds its own reset and step.
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import gymnasium as gym
@@ -28,9 +29,16 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
         env_kwargs: the single env's keyword arguments, except rendering ones.
 
     The batch is persistent (one MjData per sub-env, kept between steps; see ``mujoco.batch.Batch``).
+    ``copy.deepcopy`` gives a second batch in the same state (the same physics state, per-env model
+    fields, episodes, step counts and random generators), which continues exactly as this one would.
     """
 
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
+
+    _VIEWS: tuple[str, ...] = ()
+    """the attributes that are live views of the batch (made by ``_bind_fields``): a copy makes its own"""
+    _EXPANDED: tuple[str, ...] = ()
+    """the model fields given per-env values (``batch.expand``), which a copy takes over"""
 
     def __init__(self, env_class: type, num_envs: int, nthread: int, env_kwargs: dict[str, Any]):
         for name, value, least in (("num_envs", num_envs, 1), ("nthread", nthread, 0)):
@@ -47,6 +55,24 @@ class BatchedVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.batch = mujoco.batch.Batch(self.env.model, self.num_envs, nthread=nthread, persistent=True)
         self._rngs: list[np.random.Generator] = []
+
+    def _bind_fields(self) -> None:
+        """Make the attributes named in ``_VIEWS``: live views of the batch's fields that the env reads and writes."""
+        raise NotImplementedError
+
+    def __deepcopy__(self, memo: dict) -> BatchedVectorEnv:
+        twin = type(self).__new__(type(self))
+        memo[id(self)] = twin
+        for name, value in self.__dict__.items():
+            if name != "batch" and name not in self._VIEWS:
+                twin.__dict__[name] = copy.deepcopy(value, memo)
+        twin.batch = mujoco.batch.Batch(twin.env.model, self.num_envs, nthread=self.batch.nthread, persistent=True)
+        twin._bind_fields()
+        for name in self._EXPANDED:
+            twin.batch.expand(name)[:] = self.batch.expanded(name)
+        twin.batch.state[:] = self.batch.state  # qpos, qvel, ctrl, mocap, warm start, time...
+        twin.batch.forward()  # the outputs (positions, sensors) follow from the state
+        return twin
 
     def _seed_generators(self, seed: int | list[int] | None) -> None:
         """One generator per sub-env: seed + i for sub-env i (as ``env.reset(seed=seed + i)``), or one seed each.

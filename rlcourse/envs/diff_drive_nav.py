@@ -783,18 +783,23 @@ class DiffDriveNavVectorEnv(BatchedVectorEnv):
             weights, ...), except rendering ones; render with a single env.
     """
 
+    _VIEWS = ("_disable", "_qpos", "_qvel", "_ctrl", "_mocap_pos", "_mocap_quat", "_sensordata")
+    _EXPANDED = ("opt.disableflags",)
+
     def __init__(self, num_envs: int = 16, nthread: int = 0, **env_kwargs):
         super().__init__(DiffDriveNavEnv, num_envs, nthread, env_kwargs)
-        self._disable = self.batch.expand("opt.disableflags")
-        self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
-        self._ctrl = self.batch.bind("ctrl")
-        self._mocap_pos, self._mocap_quat = self.batch.bind("mocap_pos"), self.batch.bind("mocap_quat")
-        self._sensordata = self.batch.bind("sensordata")
+        self._bind_fields()
         self.layouts: list[Layout] = []
         self._goals = np.zeros((self.num_envs, 2))
         self._goal_distance = np.zeros(self.num_envs)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._stall = StallCounter(self.num_envs)
+
+    def _bind_fields(self) -> None:
+        """Live views of the batch: the per-env disable flags (sensors off between frames) and the fields the env uses."""
+        self._disable = self.batch.expand("opt.disableflags")
+        for name in self._VIEWS[1:]:
+            setattr(self, name, self.batch.bind(name[1:]))
 
     def _reset_envs(self, ids: np.ndarray) -> None:
         """Draw new layouts for sub-envs ``ids`` (each with its own generator) and put them in place."""
