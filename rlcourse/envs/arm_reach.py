@@ -278,8 +278,8 @@ def _check_functions(functions) -> ReachFunctions:
         raise TypeError(f"functions must be a ReachFunctions, got {type(functions).__name__} {functions!r}; "
                         "pass ReachFunctions() for the course's, or ReachFunctions(reward=my_reward) for your own")
     for name in ("observations", "reward", "success"):
-        if not callable(getattr(functions, name)):
-            value = getattr(functions, name)
+        value = getattr(functions, name)
+        if not callable(value):
             raise TypeError(f"ReachFunctions.{name} must be a function, got {type(value).__name__} {value!r}")
     return functions
 
