@@ -75,9 +75,11 @@ SCRIPT_ENTRIES: dict[str, ScriptEntry] = {
                           ("--config", "improved", "--set", "game='ale_pong'", "--set", "num_workers=2", "--minutes",
                            "60", "--eval-games", "10", "--record", "01-ale"),
                           ("--minutes", "0.05", "--eval-games", "1")),
-    # lesson 02's last section at full length: DQN on ALE/Pong-v5 for 60 minutes, then 10 greedy evaluation games
+    # lesson 02's last section at full length: DQN on ALE/Pong-v5 for 60 minutes, then 10 greedy evaluation games; with
+    # the full-resolution inputs, as its records were measured (PixelPong's default, (2, 4, 8), is not measured there)
     "02-ale": ScriptEntry("scripts/train_pong.py",
-                          ("--config", "dqn", "--set", "game='ale_pong'", "--set", "num_workers=2", "--minutes", "60",
+                          ("--config", "dqn", "--set", "game='ale_pong'", "--set", "num_workers=2",
+                           "--set", "block_sizes=(1, 2, 4, 8)", "--minutes", "60",
                            "--eval-games", "10", "--record", "02-ale"),
                           ("--minutes", "0.05", "--eval-games", "1")),
 }

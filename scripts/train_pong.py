@@ -2,7 +2,7 @@
 
     python scripts/train_pong.py --config improved --seed 0 --minutes 20 --out /tmp/pong/run0
     python scripts/train_pong.py --config dqn --seed 0 --env-steps 2000000 --minutes 60 --out /tmp/pong/dqn0
-    python scripts/train_pong.py --config dqn --set game="'ale_pong'" --set num_workers=2 --minutes 60 --out runs/ale_pong/run0
+    python scripts/train_pong.py --config dqn --set game="'ale_pong'" --set num_workers=2 --set "block_sizes=(1, 2, 4, 8)" --minutes 60 --out runs/ale_pong/run0
 
 Writes OUT.pt (the weights) every ``--checkpoint-minutes`` of training and at its end, then OUT.json (config,
 history, evaluation returns, wall time, env steps). Stopped early, continue from the last weights with

@@ -72,8 +72,9 @@ RECENT_GAMES = 20  # the history's and the progress bar's return: the mean of th
 class DQNConfig:
     """DQN's hyperparameters (CleanRL's names where it has the same one). Defaults: double DQN."""
 
-    block_sizes: tuple[int, ...] = (1, 2, 4, 8)
-    """the inputs also summed over k x k blocks, for each k (as lesson 01's improved agent)"""
+    block_sizes: tuple[int, ...] = (2, 4, 8)
+    """the inputs summed over k x k blocks, for each k: lesson 01's improved agent's without its full-resolution
+    copy (``1``), whose 3.4M first-layer weights made each update cost twice as much (0.84M without it)"""
     hidden_size: int = 200
     """hidden units H"""
     actions: tuple[int, ...] = (UP, DOWN)
