@@ -226,6 +226,19 @@ def test_evaluation_plays_greedy_games_and_checkpoints_round_trip(tmp_path):
         dqn.load_q_network(tmp_path / "policy.pt")
 
 
+
+def test_a_network_of_other_inputs_than_the_config_is_refused_with_the_block_sizes_to_pass(tmp_path):
+    full = dqn.DQNConfig(**SMALL)  # the full-resolution inputs, (1, 2, 4, 8)
+    path = dqn.save_q_network(dqn.make_q_network(full), tmp_path / "q.pt")
+    lighter = dqn.DQNConfig(**{**SMALL, "block_sizes": (2, 4, 8)})
+    restored = dqn.load_q_network(path)
+    with pytest.raises(ValueError, match=r"block_sizes=\(1, 2, 4, 8\)"):
+        dqn.QPlayer(restored, lighter)
+    with pytest.raises(ValueError, match=r"pass DQNConfig\(block_sizes=\(1, 2, 4, 8\)\)"):
+        dqn.train(lighter, max_env_steps=100, q_network=restored, progress=False)
+    dqn.QPlayer(restored, full)  # the inputs it was trained with
+
+
 # ---- real Atari Pong ------------------------------------------------------------------------
 def test_both_trainers_play_real_atari_pong_and_are_the_same_for_the_same_seed():
     config = dqn.DQNConfig(**{**SMALL, "game": "ale_pong", "learning_starts": 64})

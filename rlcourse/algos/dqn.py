@@ -274,6 +274,20 @@ def make_q_network(config: DQNConfig) -> QNetwork:
     return QNetwork(size, config.hidden_size, config.actions)
 
 
+def check_inputs_match(q_network: QNetwork, config: DQNConfig) -> None:
+    """Raises a ValueError that says what to pass when ``q_network`` reads another number of inputs than
+    ``config``'s ``block_sizes`` make (a network saved with other inputs, e.g. the full-resolution ones)."""
+    expected = PongInputs(config.input_kind, block_sizes=config.block_sizes).size
+    got = q_network.body.input_size
+    if got != expected:
+        known = {PongInputs(config.input_kind, block_sizes=blocks).size: blocks
+                 for blocks in ((1, 2, 4, 8), (2, 4, 8), (1, 4), (1,))}
+        hint = (f"it was trained with block_sizes={known[got]}: pass DQNConfig(block_sizes={known[got]})"
+                if got in known else "pass the DQNConfig(block_sizes=...) it was trained with")
+        raise ValueError(f"the Q-network reads {got:,} inputs, but DQNConfig(block_sizes={config.block_sizes}) makes "
+                         f"{expected:,}: {hint}")
+
+
 def make_optimizer(q_network: QNetwork, config: DQNConfig) -> torch.optim.Optimizer:
     """Adam over Q's parameters; PyTorch's fused Adam, which steps the 3.4M weights of the first layer
     about 3x faster on a CPU than the default one (the same maths)."""
@@ -495,6 +509,7 @@ def train(
     rng = np.random.default_rng(seed)
     generator = torch.Generator().manual_seed(seed)
     q_network = q_network if q_network is not None else make_q_network(config)
+    check_inputs_match(q_network, config)
     target_network = copy.deepcopy(q_network).requires_grad_(False)
     optimizer = make_optimizer(q_network, config)
     memory = ReplayMemory(config.replay_capacity, config.block_sizes)
@@ -573,6 +588,7 @@ class QPlayer:
     """
 
     def __init__(self, q_network: QNetwork, config: DQNConfig) -> None:
+        check_inputs_match(q_network, config)
         self.q_network, self.block_sizes = q_network, config.block_sizes
         self.inputs = PongInputs(config.input_kind, 1, config.block_sizes)
         self.last_q_values = np.zeros(len(q_network.actions), np.float32)  # of the last frame: for plots
