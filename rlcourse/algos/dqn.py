@@ -289,8 +289,8 @@ def check_inputs_match(q_network: QNetwork, config: DQNConfig) -> None:
 
 
 def make_optimizer(q_network: QNetwork, config: DQNConfig) -> torch.optim.Optimizer:
-    """Adam over Q's parameters; PyTorch's fused Adam, which steps the 3.4M weights of the first layer
-    about 3x faster on a CPU than the default one (the same maths)."""
+    """Adam over Q's parameters; PyTorch's fused Adam, which steps the first layer's weights (0.84M by default,
+    3.4M with the full-resolution inputs) about 3x faster on a CPU than the default one (the same maths)."""
     return torch.optim.Adam(q_network.parameters(), lr=config.learning_rate, fused=True)
 
 
