@@ -226,7 +226,6 @@ def test_evaluation_plays_greedy_games_and_checkpoints_round_trip(tmp_path):
         dqn.load_q_network(tmp_path / "policy.pt")
 
 
-
 def test_a_network_of_other_inputs_than_the_config_is_refused_with_the_block_sizes_to_pass(tmp_path):
     full = dqn.DQNConfig(**SMALL)  # the full-resolution inputs, (1, 2, 4, 8)
     path = dqn.save_q_network(dqn.make_q_network(full), tmp_path / "q.pt")
