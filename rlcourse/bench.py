@@ -70,10 +70,11 @@ class ScriptEntry:
 
 
 SCRIPT_ENTRIES: dict[str, ScriptEntry] = {
-    # lesson 01's REINFORCE (the improved agent, value baseline) for the same hour: the other agent measured there
+    # lesson 01's REINFORCE (the improved agent, value baseline) for the same hour: the other agent measured there;
+    # without the entropy bonus, as its record was measured (PixelPong's default, 0.01, is not measured there)
     "01-ale": ScriptEntry("scripts/train_pong.py",
-                          ("--config", "improved", "--set", "game='ale_pong'", "--set", "num_workers=2", "--minutes",
-                           "60", "--eval-games", "10", "--record", "01-ale"),
+                          ("--config", "improved", "--set", "game='ale_pong'", "--set", "num_workers=2",
+                           "--set", "entropy_coef=0.0", "--minutes", "60", "--eval-games", "10", "--record", "01-ale"),
                           ("--minutes", "0.05", "--eval-games", "1")),
     # lesson 02's last section at full length: DQN on ALE/Pong-v5 for 60 minutes, then 10 greedy evaluation games; with
     # the full-resolution inputs, as its records were measured (PixelPong's default, (2, 4, 8), is not measured there)

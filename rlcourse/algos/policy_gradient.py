@@ -14,7 +14,8 @@ Two configurations of the same loop (see :class:`TrainConfig`):
 * ``TrainConfig()`` (the default, "improved"): the input is the current frame *and* the
   difference (so the paddle shows even when it stands still), each also summed over 2x2,
   4x4 and 8x8 blocks (weights shared across nearby positions), a learned value baseline on
-  the same hidden layer (advantage = reward-to-go - V(s)), Adam, gamma 0.95.
+  the same hidden layer (advantage = reward-to-go - V(s)), a small entropy bonus (0.01), Adam,
+  gamma 0.95.
 
 Both play 32 games at once and compute the first layer only over the nonzero inputs
 (``embedding_bag``): the same maths as the dense layer, about 100 times cheaper.
@@ -578,8 +579,9 @@ class TrainConfig:
     """learn V(s) and use advantage = reward-to-go - V(s); else the normalised reward-to-go."""
     value_coef: float = 0.5
     """weight of the value loss (MSE to the reward-to-go) beside the policy loss."""
-    entropy_coef: float = 0.0
-    """weight of an entropy bonus (keeps exploring)."""
+    entropy_coef: float = 0.01
+    """weight of an entropy bonus (keeps exploring). 0.01, A3C's: it reached an even training game 0.2-8M env steps
+    sooner than 0 on each of three fresh seeds (results/01_research.md)."""
     optimizer: str = "adam"
     """``"adam"`` or ``"rmsprop"`` (Karpathy's: decay 0.99)."""
     learning_rate: float = 1e-3
@@ -606,7 +608,7 @@ class TrainConfig:
     def plain(cls, **changes: Any) -> TrainConfig:
         """Karpathy's pg-pong: difference frames, pixels only, no baseline, RMSProp, gamma 0.99."""
         settings = dict(
-            input_kind="difference", block_sizes=(1,), value_baseline=False, optimizer="rmsprop",
+            input_kind="difference", block_sizes=(1,), value_baseline=False, entropy_coef=0.0, optimizer="rmsprop",
             learning_rate=1e-3, gamma=0.99,
         )
         settings.update(changes)
