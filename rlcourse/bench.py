@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m rlcourse.bench                      # every lesson, seeds 100 101 102 (FRESH_SEEDS)
+    python -m rlcourse.bench                      # every lesson, seeds 100 101 102 (FRESH_SEEDS; lesson 01: 105-107)
     python -m rlcourse.bench 00 01 --seeds 100    # chosen lessons and seeds
     python -m rlcourse.bench 01 --seeds 100 101 --jobs 2  # two runs at once, one core each
     python -m rlcourse.bench 02-ale               # lesson 02's hour of real Atari Pong, an entry of its own
@@ -12,8 +12,9 @@ Usage::
     python -m rlcourse.bench 01 03 --ray          # as Ray tasks on a Ray instance started here
     python -m rlcourse.bench --ray ray://head:10001  # ... or on an existing cluster (or RAY_ADDRESS)
 
-The default seeds are ones no lesson's settings were tuned on (:data:`FRESH_SEEDS`); tuning and research
-use :data:`TUNING_SEEDS`, so a benchmark record says how a lesson does on a seed it has not seen.
+The default seeds are ones no lesson's settings were tuned on (:data:`FRESH_SEEDS`, or a lesson's own in
+:data:`OWN_FRESH_SEEDS` where a setting of it was chosen on some of those); tuning and research use
+:data:`TUNING_SEEDS`, so a benchmark record says how a lesson does on a seed it has not seen.
 
 Each run executes ``solutions/NN_*.ipynb`` headless with ``RLCOURSE_QUICK=0``,
 ``RLCOURSE_SEED=<seed>`` and ``RLCOURSE_RESULTS_DIR=results/``; the lesson's own
@@ -53,6 +54,9 @@ FRESH_SEEDS = (100, 101, 102)
 """the benchmark's default seeds, the README's: no lesson's settings were tuned on them"""
 TUNING_SEEDS = (0, 1, 2, 3, 4)
 """the seeds settings were chosen on (0-2 every lesson's, 3-4 lesson 04's research): kept apart from FRESH_SEEDS"""
+OWN_FRESH_SEEDS: dict[str, tuple[int, ...]] = {"01": (105, 106, 107)}
+"""default seeds of a lesson's own, where one of its settings was chosen on some of FRESH_SEEDS: lesson 01's entropy
+bonus on seeds 100, 101, 103 and 104 (CONTRIBUTING.md)"""
 README_BEGIN = "<!-- results table: written by python -m rlcourse.bench --readme -->"
 README_END = "<!-- end of results table -->"
 
@@ -428,7 +432,8 @@ def make_parser() -> argparse.ArgumentParser:
                                                     f"02-ale ({', '.join(SCRIPT_ENTRIES)}; default: all of them)")
     parser.add_argument("--seeds", nargs="+", type=int, default=None,
                         help=f"training seeds (default: {' '.join(map(str, FRESH_SEEDS))}, seeds no setting was tuned "
-                             f"on; with --quick only the first). Settings are chosen on {TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]} (0-2 tuned the lessons' "
+                             f"on; lesson 01: {' '.join(map(str, OWN_FRESH_SEEDS['01']))}, since its entropy bonus was "
+                             f"chosen on 100-104; with --quick only the first). Settings are chosen on {TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]} (0-2 tuned the lessons' "
                              "settings, 3-4 went into lesson 04's research); seeds from 100 up only measure "
                              "(CONTRIBUTING.md)")
     parser.add_argument("--timeout", type=int, default=3600, help="seconds allowed per notebook cell")
@@ -447,12 +452,20 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The parsed command line, with the default seeds filled in: :data:`FRESH_SEEDS`, or in quick mode (a try of
-    the set-up, whose records never reach results/) only the first of them."""
-    args = make_parser().parse_args(argv)
-    if args.seeds is None:
-        args.seeds = list(FRESH_SEEDS[:1] if args.quick else FRESH_SEEDS)
-    return args
+    """The parsed command line; ``seeds`` stays None where ``--seeds`` is not given (see :func:`entry_seeds`)."""
+    return make_parser().parse_args(argv)
+
+
+def entry_seeds(entry: Path | str, seeds: list[int] | None, quick: bool = False) -> list[int]:
+    """The seeds to run a notebook or script entry on: ``seeds`` where given (``--seeds``), else the lesson's own
+    (:data:`OWN_FRESH_SEEDS`) or :data:`FRESH_SEEDS`; in quick mode (a try of the set-up, whose records never reach
+    results/) only the first of those."""
+    if seeds is not None:
+        return list(seeds)
+    name = _entry_name(entry)
+    lesson = name[:2] if isinstance(entry, Path) else name
+    fresh = OWN_FRESH_SEEDS.get(lesson, FRESH_SEEDS)
+    return list(fresh[:1] if quick else fresh)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -468,11 +481,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.lessons:
             print(f"On Ray: the lessons' notebooks only; {', '.join(SCRIPT_ENTRIES)} runs here only "
                   f"(python -m rlcourse.bench {' '.join(SCRIPT_ENTRIES)}).", flush=True)
-        runs = [(path, seed) for path in lesson_notebooks(args.lessons) for seed in args.seeds]
+        runs = [(path, seed) for path in lesson_notebooks(args.lessons) for seed in entry_seeds(path, args.seeds, args.quick)]
         failures = run_on_ray(runs, args.ray or None, args.results_dir, cpus_per_run=args.cpus_per_run,
                               timeout_s=args.timeout, quick=args.quick)
     elif not args.table_only:
-        runs = [(entry, seed) for entry in benchmark_entries(args.lessons) for seed in args.seeds]
+        runs = [(entry, seed) for entry in benchmark_entries(args.lessons)
+                for seed in entry_seeds(entry, args.seeds, args.quick)]
         threads = max(1, (os.cpu_count() or 1) // args.jobs) if args.jobs > 1 else None
 
         def run(job: tuple[Path | str, int]) -> None:

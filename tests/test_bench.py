@@ -30,16 +30,33 @@ def test_real_pong_is_an_entry_of_its_own_after_lesson_02():
 def test_the_default_seeds_are_ones_no_setting_was_tuned_on():
     """Issue 24: the README's records come from seeds tuning never saw, and the help says which seeds are whose."""
     parser = bench.make_parser()
-    assert bench.parse_arguments([]).seeds == list(bench.FRESH_SEEDS)
+    notebook = bench.lesson_notebooks(["00"])[0]
+    assert bench.entry_seeds(notebook, bench.parse_arguments([]).seeds) == list(bench.FRESH_SEEDS)
+    assert bench.entry_seeds("02-ale", None) == list(bench.FRESH_SEEDS)
     assert not set(bench.FRESH_SEEDS) & set(bench.TUNING_SEEDS)
-    assert "default: 100 101 102" in " ".join(parser.format_help().split())
-    assert bench.parse_arguments(["--seeds", "3"]).seeds == [3]
+    help_text = " ".join(parser.format_help().split())
+    assert "default: 100 101 102" in help_text
+    assert bench.entry_seeds(notebook, bench.parse_arguments(["--seeds", "3"]).seeds) == [3]
+
+
+def test_a_lesson_tuned_on_some_fresh_seeds_defaults_to_seeds_of_its_own():
+    """Lesson 01's entropy bonus was chosen on seeds 100-104: its benchmark runs on seeds after them by default,
+    its script entry (01-ale, measured without the bonus) and every other lesson keep FRESH_SEEDS."""
+    lesson01 = bench.lesson_notebooks(["01"])[0]
+    own = bench.entry_seeds(lesson01, None)
+    assert own == list(bench.OWN_FRESH_SEEDS["01"]) and min(own) > 104
+    assert not set(own) & set(bench.TUNING_SEEDS)
+    assert bench.entry_seeds(lesson01, None, quick=True) == own[:1]
+    assert bench.entry_seeds(lesson01, [7]) == [7]
+    assert bench.entry_seeds("01-ale", None) == list(bench.FRESH_SEEDS)
+    assert "lesson 01: 105 106 107" in " ".join(bench.make_parser().format_help().split())
 
 
 def test_quick_mode_tries_the_set_up_on_one_seed_unless_told_more():
     """``--quick`` is a try of the set-up: three quick runs of every lesson would only take three times as long."""
-    assert bench.parse_arguments(["--quick"]).seeds == [bench.FRESH_SEEDS[0]]
-    assert bench.parse_arguments(["--quick", "--seeds", "5", "6"]).seeds == [5, 6]
+    notebook = bench.lesson_notebooks(["00"])[0]
+    assert bench.entry_seeds(notebook, bench.parse_arguments(["--quick"]).seeds, quick=True) == [bench.FRESH_SEEDS[0]]
+    assert bench.entry_seeds(notebook, bench.parse_arguments(["--quick", "--seeds", "5", "6"]).seeds, quick=True) == [5, 6]
 
 
 def test_every_lesson_records_its_results_under_its_own_number():
