@@ -49,6 +49,7 @@ def __getattr__(name):
         "lesson_blueprint": "rlcourse.rerun_recording", "robot_view": "rlcourse.rerun_recording",
         "plot_learning_curve": "rlcourse.plotting", "LiveLearningCurve": "rlcourse.plotting",
         "plot_training_signals": "rlcourse.plotting", "Signal": "rlcourse.plotting",
+        "show_benchmark": "rlcourse.bench",
     }
     if name in lazy:
         import importlib

@@ -306,16 +306,16 @@ def time_to_target_text(group: list[dict], with_target: bool = True) -> str:
 
 
 # What a person reads first, per lesson: (metric, what it measures, the lesson's target, how to show it:
-# "fraction" is shown as a percentage, "%" is one already, "number" as it is).
+# "fraction" is shown as a percentage, "%" is one already, "signed" with its sign (a return), "number" as it is).
 # The lessons state these targets at their top; every other metric stays in results/NN.json.
 HEADLINES: dict[str, list[tuple[str, str, str, str]]] = {
     "00": [("eval_return", "evaluation return (1,000 = pole balanced throughout)", "1,000", "number")],
-    "01": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "number")],
-    "02": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "number")],
+    "01": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "signed")],
+    "02": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "signed")],
     "01-ale": [("eval_return", "real Atari Pong (ALE/Pong-v5), lesson 01's REINFORCE: mean return over 10 games",
-                ">= 0 after 60 min", "number")],
+                ">= 0 after 60 min", "signed")],
     "02-ale": [("eval_return", "real Atari Pong (ALE/Pong-v5), lesson 02's DQN: mean return over 10 games", ">= 0 after 60 min",
-                "number")],
+                "signed")],
     "03": [("percent_of_pd", "return, % of the PD controller's, 10 unseen starts", ">= 90% within 20 min", "%"),
            ("crashes", "crashes in those flights", "0", "number"),
            ("position_error_m", "position error over the last 5 s (m)", "< 0.10", "number")],
@@ -347,7 +347,7 @@ def headline_table(records: list[dict]) -> str:
                 continue
             values = [v * 100 if kind == "fraction" and isinstance(v, (int, float)) else v
                       for v in metric["per_seed"].values()]
-            shown = _median_range(values, unit="" if kind == "number" else "%")
+            shown = _median_range(values, unit="%" if kind in ("fraction", "%") else "")
             to_target = time_to_target_text(group, with_target=False) if row == 0 else ""  # results/ says how
             rows.append(f"| {lesson} | {what} | {target} | {shown} | {to_target} | {seeds} |")
     return "\n".join(rows)
@@ -416,13 +416,140 @@ def _median_range(values: list, unit: str = "", integer: bool = False) -> str:
     return f"{fmt(median)}{unit} ({fmt(min(numbers))} to {fmt(max(numbers))})"
 
 
-def update_readme(table: str, readme: Path = REPO_ROOT / "README.md") -> None:
-    text = readme.read_text()
+def with_table(text: str, table: str) -> str:
+    """``text`` (the README) with the block between :data:`README_BEGIN` and :data:`README_END` replaced by ``table``.
+
+    Raises:
+        ValueError: the text has no such block.
+    """
     if README_BEGIN not in text or README_END not in text:
-        raise SystemExit(f"README.md has no results table markers ({README_BEGIN} ... {README_END}).")
+        raise ValueError(f"no results table markers ({README_BEGIN} ... {README_END})")
     head, rest = text.split(README_BEGIN, 1)
     _, tail = rest.split(README_END, 1)
-    atomic_write_bytes(readme, f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}".encode())
+    return f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}"
+
+
+def update_readme(table: str, readme: Path = REPO_ROOT / "README.md") -> None:
+    """Write ``table`` (the :func:`headline_table`) into README.md's results block."""
+    try:
+        text = with_table(readme.read_text(), table)
+    except ValueError:
+        raise SystemExit(f"README.md has no results table markers ({README_BEGIN} ... {README_END}).") from None
+    atomic_write_bytes(readme, text.encode())
+
+
+# What a lesson shows of the benchmark: the one place a lesson's measured numbers come from (a lesson never types one).
+SPEED_NOT_MEANINGFUL = {"06": "its env steps are the expert-labelled states, not a simulation's pace"}
+"""lessons whose record's env steps a second say nothing of the machine's pace, and why"""
+
+
+def benchmark_text(lesson: str, *, metrics: dict[str, str | tuple[str, str]] | None = None,
+                   your_run: dict[str, object] | None = None, results_dir: Path | None = None) -> str:
+    """What the benchmark measured for ``lesson``, read from ``results/<lesson>.json``, as a few lines of text.
+
+    The lines: the headline metrics (:data:`HEADLINES`: what is measured, the target, the median over the seeds and
+    their range), any ``metrics`` asked for, the time to target, how long a run trained and how many env steps it
+    played (and so the benchmark machine's env steps a second), and which seeds, of which kind, on what machine.
+
+    Args:
+        lesson: ``"01"``, or an entry of a lesson's own such as ``"02-ale"``.
+        metrics: further metrics of the record to show, ``{name: label}`` or ``{name: (label, kind)}`` with kind
+            ``"number"`` (the default), ``"signed"`` (a return: +4.0), ``"fraction"`` (shown as a percentage) or
+            ``"%"`` (one already).
+        your_run: this run's values by metric name, shown beside the benchmark's; a ``"time_to_target"`` entry
+            (a :class:`rlcourse.evaluation.TimeToTarget`, or text) is shown beside the benchmark's time to target.
+        results_dir: where the summaries are (default: the repository's ``results/``).
+    """
+    directory = REPO_ROOT / "results" if results_dir is None else Path(results_dir)
+    path = directory / f"{lesson}.json"
+    shown_path = path.relative_to(REPO_ROOT) if path.is_relative_to(REPO_ROOT) else path
+    if not path.is_file():
+        return (f"No benchmark numbers for {lesson} yet ({shown_path} is missing): "
+                f"python -m rlcourse.bench {lesson} makes them (full budget, several runs).")
+    try:
+        summary = json.loads(path.read_text())
+        seeds, recorded = [int(seed) for seed in summary["seeds"]], summary["metrics"]
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+        return (f"The benchmark summary {shown_path} cannot be read ({type(error).__name__}: {error}): "
+                f"python -m rlcourse.bench --table-only writes it again from the records in {directory}.")
+    your_run = dict(your_run or {})
+    shown = [(name, what, target, kind) for name, what, target, kind in HEADLINES.get(lesson, [])]
+    for name, label in (metrics or {}).items():
+        label, kind = (label, "number") if isinstance(label, str) else label
+        shown.append((name, label, "", kind))
+    if all(seed in TUNING_SEEDS for seed in seeds):
+        kind_of_seeds = "the seeds its settings were tuned on"
+    elif any(seed in TUNING_SEEDS for seed in seeds):
+        kind_of_seeds = "seeds partly among those its settings were tuned on"
+    else:
+        kind_of_seeds = "seeds no setting was tuned on"
+    lines = [f"The benchmark ({shown_path}): {len(seeds)} full-budget run{'s' if len(seeds) != 1 else ''} on {kind_of_seeds} ({', '.join(map(str, seeds))}); each line gives "
+             "the median over the runs and, in brackets, their range."]
+    for name, what, target, kind in shown:
+        if name not in recorded:
+            lines.append(f"- {what}: not in the benchmark's records")
+            continue
+        line = f"- {what}{f' (target {target})' if target else ''}: {_spread(list(recorded[name]['per_seed'].values()), kind)}"
+        if name in your_run:
+            line += f"; your run: {_spread([your_run.pop(name)], kind)}"
+        lines.append(line)
+    to_target = summary.get("time_to_target") or {}
+    if to_target.get("target"):
+        times = [t for t in to_target["time_s"]["per_seed"].values() if t is not None]
+        steps = [s for s in to_target["env_steps"]["per_seed"].values() if s is not None]
+        line = f"- time to target ({to_target['target']}): "
+        if times:
+            line += (f"{_spread(times, 'seconds')} of training, {_spread(steps, 'count')} env steps "
+                     f"(met in {len(times)} of {len(seeds)} runs)")
+        else:
+            line += f"not met in any of the {len(seeds)} runs"
+        if "time_to_target" in your_run:
+            line += f"; your run: {your_run.pop('time_to_target')}"
+        lines.append(line)
+    wall, steps = summary.get("wall_time_s", {}), summary.get("env_steps", {})
+    if wall.get("median") and steps.get("median"):
+        machine = summary.get("machine") or {}
+        line = (f"- a run trained for {_spread(list(wall['per_seed'].values()), 'seconds')} and played "
+                f"{_spread(list(steps['per_seed'].values()), 'count')} env steps")
+        if lesson in SPEED_NOT_MEANINGFUL:
+            line += f" ({SPEED_NOT_MEANINGFUL[lesson]})"
+        else:
+            cpus = f", {machine['cpus']} CPUs" if machine.get("cpus") else ""
+            line += (f": about {steps['median'] / wall['median']:,.0f} env steps a second on the benchmark's "
+                     f"machine{cpus} (the progress bar shows yours)")
+        lines.append(line)
+    for name, value in your_run.items():
+        lines.append(f"- your run's {name}: {_spread([value], 'number')}")
+    return "\n".join(lines)
+
+
+def _spread(values: list, kind: str) -> str:
+    """Values over runs as "median (min to max)", or the one value; kind: "number", "signed", "fraction", "%",
+    "seconds" or "count". Text values are listed, each distinct one once; a missing one (null) is "n/a"."""
+    present = [v for v in values if v is not None]
+    numbers = [v for v in present if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    if not numbers:
+        return ", ".join(dict.fromkeys(map(str, present))) or "n/a"
+
+    def fmt(value: float) -> str:
+        if kind == "signed":
+            return f"{value:+.1f}"
+        if kind in ("fraction", "%"):
+            return f"{value * (100 if kind == 'fraction' else 1):.3g}%"
+        if kind == "seconds":
+            return f"{value / 60:.1f} min" if value >= 600 else f"{value:.0f} s"
+        if kind == "count":
+            return f"{value / 1e6:.1f}M" if value >= 1e6 else f"{value:,.0f}"
+        return f"{value:,.0f}" if abs(value) >= 100 else f"{value:.3g}"
+
+    low, median, high = fmt(min(numbers)), fmt(statistics.median(numbers)), fmt(max(numbers))
+    return median if low == high else f"{median} ({low} to {high})"
+
+
+def show_benchmark(lesson: str, *, metrics: dict[str, str | tuple[str, str]] | None = None,
+                   your_run: dict[str, object] | None = None) -> None:
+    """Print :func:`benchmark_text`: what a lesson's frame and its closing cell show of the benchmark."""
+    print(benchmark_text(lesson, metrics=metrics, your_run=your_run), flush=True)
 
 
 def make_parser() -> argparse.ArgumentParser:

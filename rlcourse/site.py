@@ -122,20 +122,19 @@ def prepare_notebook(notebook, quick: bool = False):
 
 
 def start_page(readme: Path, results_dir: Path | None) -> str:
-    """README.md as the site's start page, its results table rewritten from ``results_dir``."""
-    from rlcourse.bench import README_BEGIN, README_END, results_table
+    """README.md as the site's start page, its results table (the README's :func:`headline_table`) rewritten from
+    ``results_dir``."""
+    from rlcourse.bench import headline_table, with_table
     from rlcourse.results import ResultsError, read_results
 
     text = readme.read_text()
-    if results_dir is not None and results_dir.is_dir() and README_BEGIN in text and README_END in text:
+    if results_dir is not None and results_dir.is_dir():
         try:
-            table = results_table(read_results(results_dir))
+            text = with_table(text, headline_table(read_results(results_dir)))
         except ResultsError as error:
             print(f"note: results table kept from README ({error})", file=sys.stderr)
-        else:
-            head, rest = text.split(README_BEGIN, 1)
-            _, tail = rest.split(README_END, 1)
-            text = f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}"
+        except ValueError:
+            pass  # a README without the table's markers: shown as it is
     return text
 
 
