@@ -333,7 +333,8 @@ HEADLINES: dict[str, list[tuple[str, str, str, str]]] = {
 
 
 def headline_table(records: list[dict]) -> str:
-    """A markdown table of each lesson's headline numbers against its target (median over seeds, range)."""
+    """A markdown table of each lesson's headline numbers against its target (median over seeds, range), in the
+    format of :func:`benchmark_text` (what the lessons show)."""
     if not records:
         return "No results yet: run `python -m rlcourse.bench`."
     rows = ["| lesson | what is measured | target | result: median over seeds (range) | time to target | seeds |",
@@ -345,12 +346,23 @@ def headline_table(records: list[dict]) -> str:
             metric = summary["metrics"].get(name)
             if metric is None:
                 continue
-            values = [v * 100 if kind == "fraction" and isinstance(v, (int, float)) else v
-                      for v in metric["per_seed"].values()]
-            shown = _median_range(values, unit="%" if kind in ("fraction", "%") else "")
-            to_target = time_to_target_text(group, with_target=False) if row == 0 else ""  # results/ says how
+            shown = _spread(list(metric["per_seed"].values()), kind)
+            to_target = _time_to_target_spread(group) if row == 0 else ""  # results/ says how
             rows.append(f"| {lesson} | {what} | {target} | {shown} | {to_target} | {seeds} |")
     return "\n".join(rows)
+
+
+def _time_to_target_spread(group: list[dict]) -> str:
+    """One lesson's time to target over its seeds' records, as :func:`benchmark_text` shows it."""
+    watched = [r for r in group if "target" in r]
+    if not watched:
+        return "not measured"
+    reached = [r for r in watched if "time_to_target_s" in r]
+    if not reached:
+        return f"not reached (0 of {len(watched)} seeds)"
+    return (f"{_spread([r['time_to_target_s'] for r in reached], 'seconds')}, "
+            f"{_spread([r['env_steps_to_target'] for r in reached], 'count')} env steps "
+            f"({len(reached)} of {len(watched)} seeds)")
 
 
 def lesson_summaries(records: list[dict]) -> dict[str, dict]:

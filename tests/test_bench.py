@@ -6,7 +6,9 @@ import re
 import nbformat
 import pytest
 
+import rlcourse
 from rlcourse import bench
+from rlcourse.results import read_results
 
 
 @pytest.fixture
@@ -99,3 +101,56 @@ def test_a_relative_results_folder_means_the_same_folder_to_the_script(folders, 
     assert bench.main(["02-where", "--seeds", "0", "--quick", "--results-dir", "mine"]) == 0
     log = (tmp_path / "runs" / "bench" / "02-where_seed0.log").read_text()
     assert f"results in {tmp_path / 'mine'}" in log
+
+
+def test_the_sites_start_page_shows_the_readmes_headline_table(tmp_path, monkeypatch):
+    """Issue 40: the site's start page rewrites the README's table as the README has it (the headline table), not as
+    the full table of every metric."""
+    from rlcourse import site
+
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    for seed in (100, 101):
+        rlcourse.record_result("01", env_steps=10, wall_time_s=5, seed=seed, eval_return=2.0 + seed - 100,
+                               not_a_headline=7)
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n{bench.README_BEGIN}\nold\n{bench.README_END}\nrest\n")
+    page = site.start_page(readme, tmp_path)
+    assert bench.headline_table(read_results(tmp_path)) in page and "+2.5 (+2.0 to +3.0)" in page
+    assert "old" not in page and "not_a_headline" not in page and page.endswith("rest\n")
+    readme.write_text("# a README without the markers\n")
+    assert site.start_page(readme, tmp_path) == "# a README without the markers\n"
+
+
+def _summary(tmp_path, lesson, records):
+    for seed, metrics in records.items():
+        rlcourse.record_result(lesson, env_steps=1_000_000, wall_time_s=100, seed=seed, **metrics)
+    bench.write_summaries(read_results(tmp_path), tmp_path)
+
+
+def test_show_benchmark_reads_the_lessons_summary_and_shows_a_run_beside_it(tmp_path, monkeypatch):
+    """Issue 40: a lesson's measured numbers come from results/NN.json through one helper."""
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    _summary(tmp_path, "01", {100: dict(eval_return=1.5, plain_eval_return=-20.0, target="x >= 0",
+                                        time_to_target_s=300.0, env_steps_to_target=2_000_000),
+                              101: dict(eval_return=4.0, plain_eval_return=-19.0, target="x >= 0")})
+    text = bench.benchmark_text("01", results_dir=tmp_path, metrics={"plain_eval_return": ("plain", "signed")},
+                                your_run={"eval_return": -0.5, "time_to_target": "not reached"})
+    assert "2 full-budget runs on seeds no setting was tuned on (100, 101)" in text
+    assert "(target >= 0 after 20 min): +2.8 (+1.5 to +4.0); your run: -0.5" in text
+    assert "- plain: -19.5 (-20.0 to -19.0)" in text
+    assert "300 s of training, 2.0M env steps (met in 1 of 2 runs); your run: not reached" in text
+    assert "about 10,000 env steps a second on the benchmark's machine" in text
+
+
+def test_show_benchmark_says_which_seeds_were_tuned_on_and_what_is_missing(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLCOURSE_RESULTS_DIR", str(tmp_path))
+    monkeypatch.delenv("RLCOURSE_QUICK", raising=False)
+    _summary(tmp_path, "02-ale", {0: dict(eval_return=3.0), 1: dict(eval_return=5.0)})
+    assert "the seeds its settings were tuned on (0, 1)" in bench.benchmark_text("02-ale", results_dir=tmp_path)
+    missing = bench.benchmark_text("03", results_dir=tmp_path)
+    assert "No benchmark numbers for 03 yet" in missing and "python -m rlcourse.bench 03" in missing
+    (tmp_path / "04.json").write_text("{not json")
+    broken = bench.benchmark_text("04", results_dir=tmp_path)
+    assert "cannot be read" in broken and "--table-only" in broken

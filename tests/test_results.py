@@ -205,7 +205,7 @@ def test_the_headline_table_shows_each_lessons_numbers_against_its_target(tmp_pa
         rlcourse.record_result("04", env_steps=1, wall_time_s=1, seed=seed, default_success=success,
                                default_collisions=0.0, hard_success=0.87, not_a_headline=5)
     table = headline_table(read_results(tmp_path))
-    assert ("| 04 | default level: goals reached, 500 unseen layouts | >= 97% after 10 min | 98.8% (98.8 to 99.6) "
+    assert ("| 04 | default level: goals reached, 500 unseen layouts | >= 97% after 10 min | 98.8% (98.8% to 99.6%) "
             "| not measured | 0 1 2 |") in table
     assert "not_a_headline" not in table and "| 04 | hard level: goals reached | >= 85% within 20 min | 87% |" in table
 
@@ -224,7 +224,7 @@ def test_time_to_target_is_recorded_and_tabulated_over_seeds(tmp_path, monkeypat
     assert "time_to_target_s" not in records[2] and records[2]["target"] == "eval_return >= 0"
     expected = "400 s (300 to 500), 1,500,000 (1,000,000 to 2,000,000) env steps (2 of 3 seeds)"
     assert f"eval_return >= 0: {expected}" in results_table(records)
-    assert f"| {expected} |" in headline_table(records)  # the table's target column already says what
+    assert "| 400 s (300 s to 500 s), 1.5M (1.0M to 2.0M) env steps (2 of 3 seeds) |" in headline_table(records)
     summary = lesson_summaries(records)["01"]["time_to_target"]
     assert summary["target"] == "eval_return >= 0" and summary["time_s"]["per_seed"] == {"0": 300.0, "1": 500.0,
                                                                                           "2": None}

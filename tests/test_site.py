@@ -46,7 +46,7 @@ def test_site_has_the_start_page_the_lesson_and_says_what_is_missing(built_site)
     assert "deep reinforcement learning on a laptop CPU" in start  # the README's title
     assert 'href="notebooks/00_tour.html"' in start  # the lesson table links the page, relatively
     assert "results table: written by" in (REPO / "README.md").read_text()
-    assert "eval_return" in start  # the results table
+    assert "what is measured" in start and "mean return over 10 games against the built-in player" in start  # the README's headline table
     missing = (root / "notebooks" / "01_policy_gradient_pong.html").read_text()
     assert "--execute-missing" in missing
 
