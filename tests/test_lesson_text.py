@@ -35,8 +35,8 @@ MEASURED: dict[str, str] = {
                rf"\s*(?:a|per|each)\s+second|{_NUMBER}{_SCALE}\s*(?:steps|frames|updates)/s\b",
     "a count of env steps": rf"{_NUMBER}{_SCALE}\s+env(?:ironment)?\s+steps",
     "a range": rf"{_NUMBER}{_UNIT}\s+to\s+{_NUMBER}",
-    "a range with a hyphen": rf"(?<![\w.])\d[\d,]*(?:\.\d+)?\s*[-–]\s*\d[\d,]*(?:\.\d+)?\s*(?:%|s\b|min\w*|M\b|mm\b|times)"
-                             rf"|(?<![\w.])\d[\d,]*\.\d+\s*[-–]\s*\d[\d,]*\.\d+",
+    "a range with a hyphen": r"(?<![\w.])\d[\d,]*(?:\.\d+)?\s*[-–]\s*\d[\d,]*(?:\.\d+)?\s*(?:%|s\b|min\w*|M\b|mm\b|times)"
+                             r"|(?<![\w.])\d[\d,]*\.\d+\s*[-–]\s*\d[\d,]*\.\d+",
     "a signed decimal (a measured return)": r"(?<![\w.^])[+\-−]\d+\.\d+",
     "a decimal percentage": r"\d+\.\d+\s*%",
     "a measured ratio": r"\d+\.\d+\s*times\b",
