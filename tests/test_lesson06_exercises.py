@@ -35,10 +35,10 @@ def expert_buffer(expert) -> imitation.ReplayBuffer:
 
 
 def outcome(function, reference, cases, calls: int = 1) -> str:
-    return check_against_reference(function, reference, cases, number="5.x", calls=calls).status
+    return check_against_reference(function, reference, cases, number="6.x", calls=calls).status
 
 
-# ---- 5.1 collect_trajectories ------------------------------------------------------------------
+# ---- 6.1 collect_trajectories ------------------------------------------------------------------
 class SmoothedActions:
     """A policy with memory (the lesson's): the mean of ``policy``'s action and the previous one; reset() forgets."""
 
@@ -124,7 +124,7 @@ def test_the_collection_check_passes_correct_collections(expert):
         assert outcome(correct, imitation.collect_trajectories, collect_cases(expert)) == "passed", correct
 
 
-# ---- 5.2 sample ---------------------------------------------------------------------------------
+# ---- 6.2 sample ---------------------------------------------------------------------------------
 def sample_cases(buffer: imitation.ReplayBuffer) -> list[tuple]:
     small = imitation.ReplayBuffer()  # 5 pairs, added in two parts
     small.add(buffer.observations[:2], buffer.actions[:2])
@@ -175,7 +175,7 @@ def test_the_sampling_check_passes_correct_samplers(expert_buffer):
         assert outcome(correct, imitation.ReplayBuffer.sample, sample_cases(expert_buffer)) == "passed", correct
 
 
-# ---- 5.3 bc_update, three calls ----------------------------------------------------------------
+# ---- 6.3 bc_update, three calls ----------------------------------------------------------------
 def bc_cases(buffer: imitation.ReplayBuffer) -> list[dict]:
     cases = []
     for seed, batch_size in ((0, 32), (1, 7)):
@@ -238,7 +238,7 @@ def bc_broadcast(policy, optimizer, observations, actions):
 @pytest.mark.parametrize("wrong", [bc_through_numpy, bc_without_zero_grad, bc_without_step, bc_zero_grad_before_step,
                                    bc_summed_over_actions, bc_broadcast])
 def test_the_bc_update_check_fails_a_wrong_update_and_names_the_learners_function(expert_buffer, wrong):
-    result = check_against_reference(wrong, imitation.bc_update, bc_cases(expert_buffer), number="5.3", calls=3)
+    result = check_against_reference(wrong, imitation.bc_update, bc_cases(expert_buffer), number="6.3", calls=3)
     assert result.status == "failed" and f"`{wrong.__name__}`" in result.message
 
 
@@ -259,7 +259,7 @@ def test_the_bc_update_check_passes_correct_updates(expert_buffer):
         assert outcome(correct, imitation.bc_update, bc_cases(expert_buffer), calls=3) == "passed", correct
 
 
-# ---- 5.4 relabel_and_aggregate -------------------------------------------------------------------
+# ---- 6.4 relabel_and_aggregate -------------------------------------------------------------------
 def relabel_cases(expert, buffer: imitation.ReplayBuffer) -> list[tuple]:
     hopper = gym.make("Hopper-v5")
     rollouts = imitation.collect_trajectories(hopper, shaky, 50, 1000, seed=3)
@@ -311,7 +311,7 @@ def test_the_relabelling_check_passes_correct_relabellings(expert, expert_buffer
         assert outcome(correct, imitation.relabel_and_aggregate, relabel_cases(expert, expert_buffer)) == "passed"
 
 
-# ---- 5.5 dagger_iteration, two calls -----------------------------------------------------------
+# ---- 6.5 dagger_iteration, two calls -----------------------------------------------------------
 def iteration_cases(expert, buffer: imitation.ReplayBuffer) -> list[dict]:
     cases = []
     for seed, roll_out in ((0, True), (1, True), (2, False)):
@@ -408,7 +408,7 @@ def a_plain_tuple(policy, optimizer, buffer, env, expert, rng, config, functions
                                    a_fresh_network_each_iteration, a_plain_tuple])
 def test_the_iteration_check_fails_a_wrong_loop(expert, expert_buffer, wrong):
     result = check_against_reference(wrong, imitation.dagger_iteration, iteration_cases(expert, expert_buffer),
-                                     number="5.5", calls=2)
+                                     number="6.5", calls=2)
     assert result.status == "failed" and f"`{wrong.__name__}`" in result.message
 
 
@@ -429,5 +429,5 @@ def test_the_iteration_check_passes_correct_loops(expert, expert_buffer):
 
 def test_the_iteration_check_says_what_differs(expert, expert_buffer):
     result = check_against_reference(trains_on_the_newest_data_only, imitation.dagger_iteration,
-                                     iteration_cases(expert, expert_buffer), number="5.5", calls=2)
+                                     iteration_cases(expert, expert_buffer), number="6.5", calls=2)
     assert "after 2 calls" in result.message, result.message

@@ -58,13 +58,13 @@ QUIZ = Quiz("Self-check: lesson 06", (
              "grow with $T$?",
     ),
     Question(
-        "DAgger's final learner took 33,000 gradient steps, BC's 3000. Which run tells you whether DAgger's "
-        "*data* (the relabelled states), rather than its extra training, closes BC's gap?",
+        "DAgger's final learner took `DAGGER_ITERATIONS + 1` times as many gradient steps as BC's. Which run tells "
+        "you whether DAgger's *data* (the relabelled states), rather than its extra training, closes BC's gap?",
         choices={
             "a": "DAgger again with another seed",
-            "b": "BC trained for 33,000 steps on the expert data alone",
-            "c": "BC trained for 3000 steps on twice as much expert data",
-            "d": "DAgger with 3000 gradient steps in all, spread over its iterations",
+            "b": "BC trained for as many gradient steps as DAgger's learner, on the expert data alone",
+            "c": "BC trained for `TRAIN_STEPS` steps on twice as much expert data",
+            "d": "DAgger with `TRAIN_STEPS` gradient steps in all, spread over its iterations",
         },
         answer="b",
         explanation="The control changes one thing: the data. BC with as many gradient steps on the expert data "
@@ -108,9 +108,9 @@ FIND_THE_BUG = Quiz("Find the bug: lesson 06", (
         answer="b",
         explanation="Iteration 0 is BC, and it matches your run: the same return, loss and disagreement, so the "
                     "data, the sampling and the BC update are sound. (c) and (d) break the update, which BC "
-                    "uses too: (c) fits every prediction to the batch's mean action, a loss about a hundred times "
-                    "yours and a return below a tenth of the expert's from iteration 0 on; (d) sends the "
-                    "loss far above 1 and the return near 0. The buffer grows by `DAGGER_STEPS` or more an "
+                    "uses too: (c) fits every prediction to the batch's mean action, a loss far above yours and a "
+                    "return far below the expert's from iteration 0 on; (d) sends the loss far above yours "
+                    "and the return near 0. The buffer grows by `DAGGER_STEPS` or more an "
                     "iteration, so nothing is replaced: (a) would keep it flat at about `DAGGER_STEPS` pairs and "
                     "forget the expert data. What is left is the labels: the loss on the buffer falls as yours "
                     "does (or lower: the learner's own actions are the easiest targets there are), while the "
