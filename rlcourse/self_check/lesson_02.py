@@ -6,10 +6,11 @@ run of ``dqn.train`` with a planted bug, passed as ``functions=planted_bug_funct
 
 For teachers: the planted bug is an inverted terminal mask, ``gamma * terminated * ...`` in both
 targets. Every step inside a point gets the target r (0), and only the transition that ends a point
-bootstraps. Q then learns each step's own reward: measured on seed 0 over 300,000 env steps, the
-mean Q sat at -0.026 from start to end and the loss fell to 0.000, while the healthy run's mean Q
-fell to -0.10, -0.24 and -0.31 after 100k, 200k and 300k steps. (A target with no mask at all
-looked like the healthy run over those steps: -0.32 against -0.31.)
+bootstraps. Q then learns each step's own reward: over the lesson's ``BUG_ENV_STEPS`` its mean Q
+stays flat at the mean reward per step (just below 0) and the loss falls to almost 0, while a healthy
+run's mean Q sinks steadily as the lost points' -1 flows back. (A target with no mask at all looks
+like the healthy run over those env steps, which is why it is not the planted bug; the measurements
+are in results/02_research.md, "The find-the-bug run".)
 """
 
 from __future__ import annotations
@@ -26,9 +27,9 @@ QUIZ = Quiz("Lesson 02 self-check", (
               "and $\\gamma = 0.9$. What is DQN's target $y$ (the plain max target)?"),
         answer=0.45,
         tolerance=0.005,
-        explanation=("$y = r + \\gamma (1 - \\text{terminated}) \\max_{a'} Q'(s', a') = 0 + 0.9 \\cdot 1 \\cdot "
-                     "\\max(0.5, -0.2) = 0.45$. Had the point ended there (`terminated` = 1), the target would "
-                     "have been $r$ alone."),
+        explanation=("$y = r + \\gamma (1 - \\text{terminated}) \\max_{a'} Q'(s', a')$ "
+                     "$= 0 + 0.9 \\cdot 1 \\cdot \\max(0.5, -0.2) = 0.45$. Had the point ended there "
+                     "(`terminated` = 1), the target would have been $r$ alone."),
         hint="Reread section 3: the target, then which of the two next values the max takes.",
     ),
     Question(
@@ -110,10 +111,9 @@ FIND_THE_BUG = Quiz("Lesson 02: find the bug", (
         explanation=("With the mask inverted, every step inside a point gets the target $y = r = 0$, as if nothing "
                      "followed it, and only a point's last step bootstraps (from the next point's first screen). So "
                      "$Q$ learns each step's own reward and nothing of what comes after: its mean sits flat at the "
-                     "mean reward per step (about -0.03) and the loss falls to almost 0, an easy regression onto "
-                     "near-constant targets. A healthy run's mean $Q$ sinks over the same steps (to about -0.3 "
-                     "after 300,000) as the lost points' -1 flows back through the screens before them; its points "
-                     "won rise later. With no mask at all (b) $Q$ would sum all the points to come and sink "
+                     "mean reward per step (just below 0) and the loss falls to almost 0, an easy regression onto "
+                     "near-constant targets. A healthy run's mean $Q$ sinks steadily over the same steps as the "
+                     "lost points' -1 flows back through the screens before them; its points won rise later. With no mask at all (b) $Q$ would sum all the points to come and sink "
                      "*further* than the healthy run's, below -1 in a long run (over these env steps it looks much "
                      "like yours). A schedule stuck at 1 (a) would show in the epsilon curve itself. A squared error "
                      "(d) with errors below 1 is almost the Huber loss here: the curves would look like yours."),
