@@ -28,10 +28,10 @@ QUIZ = Quiz("Lesson 01 self-check", (
               "first step?"),
         answer=0.5,
         tolerance=0.01,
-        explanation=("$G_1 = r_1 = 1$, and the sum restarts there, so $G_0 = r_0 + \\gamma G_1 = 0 + 0.5 \\cdot 1 = "
-                     "0.5$. Without the restart the later lost point would leak back: $G_2 = 0.5 \\cdot 0.5 \\cdot "
-                     "(-1) = -0.25$, $G_1 = 1 + 0.5 \\cdot (-0.25) = 0.875$ and $G_0 = 0.4375$. The restart credits "
-                     "a move only with the point it belonged to."),
+        explanation=("$G_1 = r_1 = 1$, and the sum restarts there, so $G_0 = r_0 + \\gamma G_1 = 0 + 0.5 \\cdot 1 = 0.5$. "
+                     "Without the restart the later lost point would leak back: "
+                     "$G_2 = 0.5 \\cdot 0.5 \\cdot (-1) = -0.25$, $G_1 = 1 + 0.5 \\cdot (-0.25) = 0.875$ "
+                     "and $G_0 = 0.4375$. The restart credits a move only with the point it belonged to."),
         hint=("Reread section 3: walk backwards from the last step, $G_t = r_t + \\gamma G_{t+1}$, and remember where "
               "the running sum starts again from 0."),
     ),
