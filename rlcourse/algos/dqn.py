@@ -74,7 +74,7 @@ class DQNConfig:
 
     block_sizes: tuple[int, ...] = (2, 4, 8)
     """the inputs summed over k x k blocks, for each k: lesson 01's improved agent's without its full-resolution
-    copy (``1``), whose 3.4M first-layer weights made each update cost twice as much (0.84M without it)"""
+    copy (``1``), which would make the first layer about four times as large (results/02_research.md)"""
     hidden_size: int = 200
     """hidden units H"""
     actions: tuple[int, ...] = (UP, DOWN)
@@ -289,8 +289,8 @@ def check_inputs_match(q_network: QNetwork, config: DQNConfig) -> None:
 
 
 def make_optimizer(q_network: QNetwork, config: DQNConfig) -> torch.optim.Optimizer:
-    """Adam over Q's parameters; PyTorch's fused Adam, which steps the first layer's weights (0.84M by default,
-    3.4M with the full-resolution inputs) about 3x faster on a CPU than the default one (the same maths)."""
+    """Adam over Q's parameters; PyTorch's fused Adam, the same maths as the default one, steps the large first
+    layer faster on a CPU (results/02_research.md)."""
     return torch.optim.Adam(q_network.parameters(), lr=config.learning_rate, fused=True)
 
 

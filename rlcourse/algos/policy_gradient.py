@@ -580,8 +580,8 @@ class TrainConfig:
     value_coef: float = 0.5
     """weight of the value loss (MSE to the reward-to-go) beside the policy loss."""
     entropy_coef: float = 0.01
-    """weight of an entropy bonus (keeps exploring). 0.01, A3C's: it reached an even training game 0.2-8M env steps
-    sooner than 0 on each of four seeds (100, 101, 103, 104; results/01_research.md)."""
+    """weight of an entropy bonus (keeps exploring); 0.01 is A3C's, and why it was chosen is in
+    results/01_research.md. :meth:`plain` sets 0."""
     optimizer: str = "adam"
     """``"adam"`` or ``"rmsprop"`` (Karpathy's: decay 0.99)."""
     learning_rate: float = 1e-3

@@ -64,7 +64,7 @@ class PixelPongEnv(gym.Env):
     and the score above them. The classic Pong preprocessing (crop rows 35:195, every second
     pixel of channel 0, erase the background values 144 and 109) applies unchanged, and the
     actions have ALE Pong's meanings, so an agent written for this game also drives
-    `ALE/Pong-v5`. It runs at about 80,000 steps per second on one core.
+    `ALE/Pong-v5`. It is written for speed (numpy, no emulator): lesson 01 times it.
 
     The ball bounces off the walls and the paddles. Where it hits a paddle sets its new
     angle (the edges send it steep, the centre flat), plus a little noise; each paddle hit
