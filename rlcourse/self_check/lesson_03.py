@@ -92,14 +92,13 @@ def _actor_loss(actor: torch.nn.Module, critic: torch.nn.Module, observations: t
     Exactly the negative of :func:`rlcourse.algos.ddpg.actor_loss`, so its gradient with respect to
     the actor's weights is the reference's negated: the actor descends the critic's slope instead of
     climbing it, towards the actions the critic rates lowest. Nothing fails and nothing warns. The
-    critic still fits honest TD targets, but of an actor that hunts for its lowest values, so Q falls
-    far below anything the flights earn: at full budget (25,000 env steps, seed 0) the mean Q on the
-    batches falls steadily to about -90 where the healthy run's climbs to about 11. The actor loss, now
-    ``+mean Q(s, mu(s))``, falls with it (to about -95) instead of mirroring it, so ``-actor loss - mean Q``
-    is about +190, not a few tenths; the critic loss grows from 0.16 to about 15 (the healthy run's
-    bumps to 1.05 and settles at 0.31); the training flights stay short (about 85 steps against the
-    healthy run's 250) and the evaluations fall from the untrained actor's 84 to about 40, every
-    flight a crash.
+    critic still fits honest TD targets, but of an actor that hunts for its lowest values, so at full
+    budget the mean Q on the batches falls steadily, far below anything the flights earn, where the
+    healthy run's climbs with its flights. The actor loss, now ``+mean Q(s, mu(s))``, falls with it
+    instead of mirroring it, so ``-actor loss - mean Q`` is large, not a few tenths; the critic loss
+    keeps growing where the healthy run's bumps and settles; the training flights stay short and the
+    evaluations fall below the untrained actor's, every flight a crash. (The measured values are in
+    results/03_research.md.)
     """
     return critic(observations, actor(observations)).mean()
 
@@ -131,26 +130,23 @@ FIND_THE_BUG = Quiz("Find the bug: lesson 03", (
             "d": "the actor loss has the wrong sign: the actor descends the critic's slope instead of climbing it",
         },
         answer="d",
-        explanation="The mean Q falls from the first updates on and keeps falling, to about -90 by 25,000 steps "
-                    "(the healthy run's climbs to about 11), far below anything the flights earn: the critic's "
-                    "$Q(s_0, a_0)$ of the last flights is about -74 against the -22 they earned. The actor loss "
-                    "falls with it, to about -95, instead of mirroring it (the loss is now $+Q(s, \\mu(s))$, so "
-                    "`-actor loss - mean Q` is about +190, not a few tenths); the critic loss grows from 0.16 to "
-                    "about 15 (the healthy run's bumps to 1.05 and settles at 0.31); the flights stay short, about "
-                    "85 steps against the healthy run's 250, and the evaluations fall from the untrained actor's "
-                    "84 to about 40, every flight a crash. With the sign flipped the actor moves its actions *down* "
+        explanation="The mean Q falls from the first updates on and keeps falling, far below anything the flights "
+                    "earn (the healthy run's climbs with its flights): the critic's $Q(s_0, a_0)$ of the last "
+                    "flights sits well below the discounted return they earned. The actor loss falls with it "
+                    "instead of mirroring it (the loss is now $+Q(s, \\mu(s))$, so `-actor loss - mean Q` is large, "
+                    "not a few tenths); the critic loss keeps growing where the healthy run's bumps and settles; the "
+                    "flights stay short, and the evaluations fall below the untrained actor's, every flight a "
+                    "crash. With the sign flipped the actor moves its actions *down* "
                     "the critic's slope, to what the critic rates lowest, so the TD target $r + \\gamma Q'(s', "
                     "\\mu'(s'))$ values every next state by its worst action, and the critic's low errors, which "
                     "the actor seeks out, feed on themselves: plain DDPG's overestimation, mirrored. The others "
-                    "look different: (a) changes only the rare flights that reach the 10-second limit, one in the "
-                    "healthy run's first 25,000 steps (the table counts them), so its curves would be the healthy "
-                    "run's; (b) still "
-                    "learns: its flights grow long and its evaluations rise, as fast as the healthy run's or "
+                    "look different: (a) changes only the rare flights that reach the 10-second limit, hardly any "
+                    "in a run this short (the table counts them), so its curves would be the healthy run's; (b) "
+                    "still learns: its flights grow long and its evaluations rise, as fast as the healthy run's or "
                     "faster, with a Q that dips below 0 on the way; (c) learns nothing but falls nowhere: the "
-                    "mean Q settles within a few thousand updates at about -2.7 and stays flat, the actor loss "
-                    "mirrors it at about +2.7 (`-actor loss - mean Q` near 0: the critic sees no better action), "
-                    "the critic loss creeps from 0.35 to 0.8 and the flights stay about 76 steps, the untrained "
-                    "actor's.",
+                    "mean Q settles within a few thousand updates at a small value below 0 and stays flat, the "
+                    "actor loss mirrors it (`-actor loss - mean Q` near 0: the critic sees no better action), the "
+                    "critic loss creeps up slowly and the flights stay as short as the untrained actor's.",
         hint="Section 11: does the bug run's Q follow the flights, fall far below what they earn, or not move? And "
              "does its actor loss mirror its mean Q?",
     ),
