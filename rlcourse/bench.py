@@ -309,7 +309,10 @@ def time_to_target_text(group: list[dict], with_target: bool = True) -> str:
 # "fraction" is shown as a percentage, "%" is one already, "signed" with its sign (a return), "number" as it is).
 # The lessons state these targets at their top; every other metric stays in results/NN.json.
 HEADLINES: dict[str, list[tuple[str, str, str, str]]] = {
-    "00": [("eval_return", "evaluation return (1,000 = pole balanced throughout)", "1,000", "number")],
+    "00": [("eval_return", "random search: evaluation return (1,000 = pole balanced throughout)", "1,000", "number"),
+           ("q_learning_success", "FrozenLake: Q-learning's greedy policy, goal reached in 1,000 seeded episodes",
+            ">= value iteration's - 5 points", "fraction"),
+           ("value_iteration_success", "FrozenLake: value iteration's optimal policy, the same episodes", "", "fraction")],
     "01": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "signed")],
     "02": [("eval_return", "mean return over 10 games against the built-in player", ">= 0 after 20 min", "signed")],
     "01-ale": [("eval_return", "real Atari Pong (ALE/Pong-v5), lesson 01's REINFORCE: mean return over 10 games",
@@ -591,8 +594,24 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The parsed command line; ``seeds`` stays None where ``--seeds`` is not given (see :func:`entry_seeds`)."""
-    return make_parser().parse_args(argv)
+    """The parsed command line; ``seeds`` stays None where ``--seeds`` is not given (see :func:`entry_seeds`).
+
+    A value no run could use (``--jobs 0``, a negative seed, a ``--results-dir`` that is a file) is refused here, in
+    one line, before anything runs.
+    """
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    negative = [seed for seed in args.seeds or () if seed < 0]
+    if negative:
+        parser.error(f"--seeds {' '.join(map(str, negative))}: a training seed is a non-negative integer, "
+                     f"e.g. --seeds {' '.join(map(str, FRESH_SEEDS))}")
+    for option, value in (("--jobs", args.jobs), ("--timeout", args.timeout), ("--cpus-per-run", args.cpus_per_run)):
+        if value < 1:
+            parser.error(f"{option} must be at least 1, got {value}")
+    if args.results_dir.exists() and not args.results_dir.is_dir():
+        parser.error(f"--results-dir {args.results_dir} is a file, not a folder: name the folder the records go to "
+                     "(default: results/; it is made if missing)")
+    return args
 
 
 def entry_seeds(entry: Path | str, seeds: list[int] | None, quick: bool = False) -> list[int]:
@@ -610,7 +629,12 @@ def entry_seeds(entry: Path | str, seeds: list[int] | None, quick: bool = False)
 def main(argv: list[str] | None = None) -> int:
     args = parse_arguments(argv)
     args.results_dir = args.results_dir.resolve()  # the kernels and scripts run in other folders
-    args.results_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        args.results_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f"error: --results-dir {args.results_dir} cannot be made ({type(error).__name__}: "
+              f"{error.strerror or error}): name a folder you can write to.", file=sys.stderr)
+        return 2
     failures: list[str] = []
     if not args.table_only and args.ray is not None:
         named_scripts = [lesson for lesson in args.lessons if lesson in SCRIPT_ENTRIES]

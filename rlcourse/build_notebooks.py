@@ -13,7 +13,8 @@ a function body) become::
     raise NotImplementedError
 
 indented like the markers. Outputs and execution counts are dropped from the result. A line
-that looks like a marker but is not exactly one (``# BEGIN SOLUTIONS``, ``#END SOLUTION``) is an
+that looks like a marker but is not exactly one (``# BEGIN SOLUTIONS``, ``#END SOLUTION``,
+``# BEGIN_SOLUTION``, nbgrader's ``### BEGIN SOLUTION``, a marker after code on its line) is an
 error, so a mistyped pair can never copy a solution into notebooks/.
 
 The generator never destroys a learner's work. Each notebook it writes carries, in its metadata,
@@ -41,12 +42,18 @@ from rlcourse.paths import REPO_ROOT, runs_dir
 BEGIN = "# BEGIN SOLUTION"
 END = "# END SOLUTION"
 STUB = ("# YOUR CODE HERE", "raise NotImplementedError")
-# A comment line that names a solution marker: anything of this shape must be exactly BEGIN or END.
-MARKER_LIKE = re.compile(r"#\s*(begin|end)\b.*\bsolution", re.IGNORECASE)
+# A comment that names a solution marker, anywhere on a line: anything of this shape must be a line of exactly BEGIN or
+# END. "begin"/"end" may be followed by anything but a letter ("BEGIN_SOLUTION", "END-SOLUTION"), "#" may be repeated
+# ("### BEGIN SOLUTION", nbgrader's).
+MARKER_LIKE = re.compile(r"#[#\s]*(begin|end)(?![a-z]).*solution", re.IGNORECASE)
 
 
 class SolutionMarkerError(ValueError):
     """The solution markers in a notebook cell are malformed."""
+
+
+class SolutionNotebookError(ValueError):
+    """A notebook in solutions/ cannot be read."""
 
 
 def strip_solutions(source: str, where: str = "cell") -> str:
@@ -68,9 +75,9 @@ def strip_solutions(source: str, where: str = "cell") -> str:
             if inside_since is None:
                 raise SolutionMarkerError(f"{where}, line {number}: {END} without {BEGIN}")
             inside_since = None
-        elif MARKER_LIKE.match(stripped):
+        elif MARKER_LIKE.search(stripped):
             raise SolutionMarkerError(f"{where}, line {number}: {stripped!r} looks like a solution marker but is not "
-                                      f"one: write exactly {BEGIN!r} and {END!r}")
+                                      f"one: write exactly {BEGIN!r} and {END!r}, each on a line of its own")
         elif inside_since is None:
             out.append(line)
     if inside_since is not None:
@@ -124,7 +131,13 @@ def expected_notebooks(root: Path = REPO_ROOT) -> dict[Path, str]:
     """What notebooks/ should hold: path -> file text, one per solutions/*.ipynb."""
     expected = {}
     for path in sorted((root / "solutions").glob("*.ipynb")):
-        solution = nbformat.read(path, as_version=4)
+        try:
+            solution = nbformat.read(path, as_version=4)
+        except Exception as error:  # not JSON, not a notebook, unreadable
+            raise SolutionNotebookError(
+                f"solutions/{path.name} is not a readable notebook ({type(error).__name__}: {str(error)[:200]}): "
+                f"fix it (git diff solutions/{path.name} shows what changed), or restore it with "
+                f"git checkout solutions/{path.name}") from None
         expected[root / "notebooks" / path.name] = render(student_notebook(solution, name=f"solutions/{path.name}"))
     return expected
 
@@ -184,8 +197,13 @@ def main(argv: list[str] | None = None) -> int:
             print("notebooks/ is up to date with solutions/.")
             return 0
         done = write_notebooks(REPO_ROOT, force=args.force)
-    except SolutionMarkerError as error:
+    except (SolutionMarkerError, SolutionNotebookError) as error:
         print(f"error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # a read-only notebooks/, a full disk
+        where = Path(error.filename).parent if error.filename else REPO_ROOT / "notebooks"
+        print(f"error: cannot write into {where} ({type(error).__name__}: {error.strerror or error}): make it "
+              "writable (or free some space) and run again.", file=sys.stderr)
         return 2
     for line in done:
         print(line)

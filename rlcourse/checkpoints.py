@@ -1,9 +1,14 @@
-"""Saving and loading weights: atomic writes, no pickle, clear errors.
+"""Saving and loading weights: atomic writes, no pickle, clear errors; the training scripts' rule for their output.
 
 A checkpoint is a ``state_dict`` (name -> tensor) saved with ``torch.save`` and loaded with
 ``torch.load(..., weights_only=True)``, so loading a file can never run code. Writes go to a
 temporary file in the same folder and are renamed into place, so a crash mid-write never
 leaves a half-written checkpoint where a good one was.
+
+The training scripts (``scripts/train_*.py``) share one rule for where they write: an output that
+holds an earlier run's files is refused unless ``--overwrite`` is given (:func:`refuse_earlier_run`),
+and a run holds a lock on its output while it runs, so a second run given the same output at the
+same time refuses at once (:func:`run_lock`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,10 @@ from pathlib import Path
 
 class CheckpointError(RuntimeError):
     """A checkpoint is missing, unreadable, or does not fit the model."""
+
+
+class OutputInUseError(RuntimeError):
+    """A training script's output holds an earlier run's files, or another run is writing to it now."""
 
 
 @contextlib.contextmanager
@@ -167,3 +176,74 @@ class PeriodicCheckpoint:
         self.save(model, self.path)
         self.saves += 1
         return self.path
+
+
+def refuse_earlier_run(where: str, files, *, instead: str, resume: str | None = None) -> None:
+    """Raise :class:`OutputInUseError` when any of ``files`` exists: an earlier run's, which a new run would replace.
+
+    A script calls it before training unless ``--overwrite`` was given, so an hour of training is never
+    lost to a command typed twice.
+
+    Args:
+        where: the option that named the output, as typed, e.g. ``"--out runs/pong/run0"``.
+        files: the paths the run would write.
+        instead: how to name another output, e.g. ``"another --out"``.
+        resume: the options that continue the earlier run, where the script can (``"--resume X.pt --out X"``).
+    """
+    found = [str(path) for path in files if Path(path).exists()]
+    if not found:
+        return
+    ways = ([f"Continue that run with {resume}", f"choose {instead}"] if resume else [f"Choose {instead}"])
+    raise OutputInUseError(f"{where}: {' and '.join(found)} already {'exists' if len(found) == 1 else 'exist'} "
+                           f"(an earlier run). {', '.join(ways)}, or add --overwrite to replace it.")
+
+
+@contextlib.contextmanager
+def run_lock(path: str | Path, where: str) -> Iterator[Path]:
+    """Hold the lock file ``path`` (an exclusive create, holding this process's id) while a run writes its output.
+
+    A second run given the same output while this one runs refuses at once with
+    :class:`OutputInUseError`; the lock goes when the block ends. A lock left by a run that was killed
+    (its process no longer runs) is taken over.
+
+    Args:
+        path: the lock file, beside what the run writes (e.g. ``OUT.lock``).
+        where: the option that named the output, as typed, for the error (``"--out runs/pong/run0"``).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            holder = _lock_holder(path)
+            if holder is None or _process_runs(holder, path):
+                raise OutputInUseError(
+                    f"{where}: another run is writing there now ({path} holds "
+                    f"{f'process {holder}' if holder is not None else 'a lock being taken'}). Wait for it to "
+                    f"finish, or choose another output; if no such run is going on, delete {path}.") from None
+            if _lock_holder(path) == holder:  # left by a run that was killed: take it over
+                path.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{os.getpid()}\n")
+        if _lock_holder(path) != os.getpid():  # another run took over the same stale lock first
+            continue
+        break
+    else:
+        raise OutputInUseError(f"{where}: another run took the lock {path} at the same time: wait for it to finish, "
+                               "or choose another output.")
+    try:
+        yield path
+    finally:
+        if _lock_holder(path) == os.getpid():
+            path.unlink(missing_ok=True)
+
+
+def _lock_holder(path: Path) -> int | None:
+    """The process id in a lock file, or None while it is being written (or gone)."""
+    try:
+        text = path.read_text().strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return int(text) if text.isdigit() else None

@@ -148,8 +148,35 @@ def read_results(directory: Path | None = None) -> list[dict]:
         if missing:
             raise ResultsError(f"{path} is not a result record: it has no {', '.join(missing)}. "
                                "Run that lesson and seed again, or delete the file.")
+        wrong = _wrong_fields(record)
+        if wrong:
+            raise ResultsError(f"{path} is not a result record as record_result writes it: {'; '.join(wrong)}. "
+                               "Run that lesson and seed again, or delete the file.")
         records.append(record)
     return sorted(records, key=lambda r: (r["lesson"], r["seed"], bool(r.get("quick_mode"))))
+
+
+def _wrong_fields(record: dict) -> list[str]:
+    """What in a record's :data:`RECORD_FIELDS` is not of the kind :func:`record_result` writes, in words."""
+    def integer(value) -> bool:
+        return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+    wrong = []
+    if not isinstance(record["lesson"], str) or not LESSON_NAME.fullmatch(record["lesson"]):
+        wrong.append(f"lesson is {record['lesson']!r}, not a lesson number as text like '01'")
+    for name in ("seed", "env_steps"):
+        if not integer(record[name]):
+            wrong.append(f"{name} is {record[name]!r}, not a non-negative integer")
+    if isinstance(record["wall_time_s"], bool) or not isinstance(record["wall_time_s"], (int, float)):
+        wrong.append(f"wall_time_s is {record['wall_time_s']!r}, not a number of seconds")
+    metrics = record["metrics"]
+    if not isinstance(metrics, dict):
+        wrong.append(f"metrics is a {type(metrics).__name__}, not an object of name -> number or text")
+    else:
+        odd = [name for name, value in metrics.items() if not isinstance(value, (int, float, str, type(None)))]
+        if odd:
+            wrong.append(f"metrics {', '.join(odd)} {'is' if len(odd) == 1 else 'are'} not a number, text or null")
+    return wrong
 
 
 class Stopwatch:

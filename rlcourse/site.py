@@ -18,6 +18,10 @@ running kernel, so a lesson page says where its 3D recording was instead; widget
 their text. Everything is local: the theme's files and MathJax (from jupyter-server-mathjax) are
 copied into the site, links are relative, and nothing is downloaded while building or viewing, so
 ``index.html`` works opened from disk (file://) or served.
+
+The site is built into a fresh folder beside ``--output`` and swapped into place, and it lists what it
+wrote in ``--output``/.rlcourse-site: an ``--output`` that holds anything else (a folder of yours, or
+files added to an earlier build) is refused, never deleted.
 """
 
 from __future__ import annotations
@@ -41,11 +45,86 @@ RERUN_NOTE = (
     "Jupyter kernel, so it is not part of this page. Run the lesson in JupyterLab to see it, or "
     "open the <code>.rrd</code> file it saves with <code>rerun FILE.rrd --bind 127.0.0.1</code>.</p></div>"
 )
+MANIFEST = ".rlcourse-site"
+"""the file in a built site that lists, one relative path a line, every file the build wrote"""
 QUICK_NOTE = (
     "```{note}\nThis page was built from a *quick-mode* run (small budgets, every cell still runs), "
     "so its scores and plots are smaller than the lesson's full run; the README's results table "
     "has the benchmark's numbers.\n```\n"
 )
+
+
+class SiteError(RuntimeError):
+    """The site cannot be built as asked: what was wrong, and what to do."""
+
+
+def _files_in(folder: Path) -> set[str]:
+    """Every file (and link) under ``folder``, as paths relative to it with ``/``; links are not followed."""
+    found = set()
+    for root, dirs, files in os.walk(folder):
+        links = [d for d in dirs if os.path.islink(os.path.join(root, d))]
+        for name in files + links:
+            found.add(Path(root, name).relative_to(folder).as_posix())
+    return found
+
+
+def check_output(output: Path) -> None:
+    """Refuse an ``output`` that holds anything an earlier site build did not write (the build replaces it).
+
+    Missing, an empty folder, or an earlier build (every file in it listed in its :data:`MANIFEST`) is fine.
+
+    Raises:
+        SiteError: ``output`` is a file, or holds files the site did not write, naming some of them.
+    """
+    if not output.exists() and not output.is_symlink():
+        return
+    if output.is_symlink() or not output.is_dir():
+        raise SiteError(f"--output {output} is {'a link' if output.is_symlink() else 'a file'}, not a folder: "
+                        "choose another --output (a new folder, or an earlier site build, which is replaced).")
+    present = _files_in(output)
+    manifest = output / MANIFEST
+    written = (set(manifest.read_text(errors="replace").splitlines()) | {MANIFEST}) if manifest.is_file() else set()
+    foreign = sorted(present - written)
+    if foreign and not written and {"index.html", "_static/rlcourse.css"} <= present:
+        raise SiteError(f"--output {output} looks like a site built before the builder listed what it writes (it has "
+                        f"no {MANIFEST}), so it is not replaced: delete it yourself if it holds nothing of yours "
+                        f"(rm -r {output}), or choose another --output.")
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        what = ("is an earlier site build, but holds files the site did not write" if written
+                else "holds files the site builder did not write")
+        raise SiteError(f"--output {output} {what} ({shown}). The builder replaces only an earlier build of its own: "
+                        "choose another --output, or move those files away.")
+
+
+def _swap_in(html: Path, output: Path) -> None:
+    """Put the built ``html`` at ``output``: copied into a fresh folder beside it, listed, then swapped into place."""
+    output.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{output.name}.new-", dir=output.parent))
+    old = output.parent / f".{output.name}.old-{os.getpid()}-{time.time_ns()}"
+    try:
+        shutil.copytree(html, staging, dirs_exist_ok=True)
+        (staging / MANIFEST).write_text("".join(f"{name}\n" for name in sorted(_files_in(staging))))
+        os.chmod(staging, 0o755)  # mkdtemp makes the folder private; a site is for reading
+        check_output(output)  # again, just before the swap: nothing was added to it meanwhile
+        if output.exists():
+            os.rename(output, old)
+        os.rename(staging, output)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    shutil.rmtree(old, ignore_errors=True)  # the earlier build: only files the site wrote (checked above)
+
+
+def read_executed(path: Path, seed: int):
+    """An executed notebook, or :class:`SiteError` saying how to make it again."""
+    import nbformat
+
+    try:
+        return nbformat.read(path, as_version=4)
+    except Exception as error:
+        raise SiteError(f"{path} is not a readable executed notebook ({type(error).__name__}: {str(error)[:200]}). "
+                        f"Run the lesson again (python -m rlcourse.bench {path.name[:2]} --seeds {seed}), or delete "
+                        "the file (its page then says how to make it).") from None
 
 
 def lesson_sources(lessons: list[str] | None = None) -> list[Path]:
@@ -220,7 +299,8 @@ def build(output: Path, *, executed_dir: Path, seed: int = 0, lessons: list[str]
     import nbformat
     from sphinx.cmd.build import build_main
 
-    output = Path(output).resolve()
+    output = Path(os.path.abspath(output))  # a link is not followed: check_output refuses it
+    check_output(output)  # before minutes of building
     executed_dir = Path(executed_dir)
     built: dict[str, str] = {}
     missing: list[str] = []
@@ -253,7 +333,7 @@ def build(output: Path, *, executed_dir: Path, seed: int = 0, lessons: list[str]
                 missing.append(source.stem)
                 (src / "notebooks" / f"{source.stem}.md").write_text(missing_page(source, seed))
             else:
-                notebook = nbformat.read(path, as_version=4)
+                notebook = read_executed(path, seed)
                 quick = quick or bool(notebook.metadata.get("rlcourse", {}).get("quick_mode"))
                 nbformat.write(prepare_notebook(notebook, quick=quick), src / "notebooks" / source.name)
                 built[source.stem] = "quick" if quick else "executed"
@@ -286,10 +366,7 @@ def build(output: Path, *, executed_dir: Path, seed: int = 0, lessons: list[str]
                 shutil.rmtree(path)
             else:
                 path.unlink(missing_ok=True)
-        if output.exists():
-            shutil.rmtree(output)
-        output.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copytree(html, output)
+        _swap_in(html, output)
     return {"index": output / "index.html", "lessons": built, "missing": missing}
 
 
@@ -306,8 +383,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="where the results table comes from (default: results/)")
     parser.add_argument("--verbose", action="store_true", help="show Sphinx's own output")
     args = parser.parse_args(argv)
-    summary = build(args.output, executed_dir=args.executed, seed=args.seed, lessons=args.lessons,
-                    execute_missing=args.execute_missing, results_dir=args.results_dir, quiet=not args.verbose)
+    try:
+        summary = build(args.output, executed_dir=args.executed, seed=args.seed, lessons=args.lessons,
+                        execute_missing=args.execute_missing, results_dir=args.results_dir, quiet=not args.verbose)
+    except SiteError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     for stem, kind in summary["lessons"].items():
         print(f"  {stem}: {'quick-mode run' if kind == 'quick' else 'executed copy'}")
     if summary["missing"]:

@@ -2,9 +2,12 @@
 
     python scripts/train_nav.py --level default --seconds 600 --seed 0 --out runs/nav/d0
 
-Writes the agent (``agent.pt``), the training history and the evaluation
-(``result.json``) under ``--out``. The lesson notebook does the same with a smaller budget;
-this script is for the research behind it (results/04_research.md).
+Writes the agent (``agent.pt``), the training history (``history.json``) and the evaluation
+(``result.json``) under ``--out``, each atomically. An ``--out`` that holds an earlier run's files is
+refused unless ``--overwrite`` says to replace them (to continue a run, train into a new folder with
+``--init-from OLD/agent.pt``), and while a run goes on it holds ``--out``/run.lock, so a second run
+given the same ``--out`` at the same time refuses at once. The lesson notebook does the same with a
+smaller budget; this script is for the research behind it (results/04_research.md).
 """
 
 from __future__ import annotations
@@ -19,11 +22,14 @@ import torch
 
 import rlcourse  # noqa: F401  (MUJOCO_GL first)
 from rlcourse.algos import ppo
+from rlcourse.checkpoints import OutputInUseError, atomic_write_bytes, refuse_earlier_run, run_lock
 from rlcourse.envs.diff_drive_nav import DiffDriveNavVectorEnv
 from rlcourse.evaluation import evaluate_vector_env
 
+OUTPUT_FILES = ("agent.pt", "history.json", "result.json")
 
-def main() -> None:
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--level", default="default")
     parser.add_argument("--seconds", type=float, default=600.0)
@@ -37,8 +43,10 @@ def main() -> None:
     parser.add_argument("--env", default="{}", help="JSON of DiffDriveNavEnv keyword arguments")
     parser.add_argument("--config", default='{"num_envs": 64, "num_steps": 64, "num_minibatches": 8}',
                         help="JSON of PPOConfig fields (default: the lesson's; the rest are PPOConfig's defaults)")
-    parser.add_argument("--out", required=True)
-    args = parser.parse_args()
+    parser.add_argument("--out", required=True, help="the folder agent.pt, history.json and result.json go to")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the files of an earlier run in --out (otherwise refused)")
+    args = parser.parse_args(argv)
 
     torch.set_num_threads(args.torch_threads)
     env_kwargs = dict(level=args.level, **json.loads(args.env))
@@ -47,8 +55,18 @@ def main() -> None:
         overrides["hidden_sizes"] = tuple(overrides["hidden_sizes"])
     config = dataclasses.replace(ppo.PPOConfig(), **overrides)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # held while it runs: a second run given the same --out at the same time refuses at once
+        with run_lock(out / "run.lock", f"--out {args.out}"):
+            if not args.overwrite:
+                refuse_earlier_run(f"--out {args.out}", [out / name for name in OUTPUT_FILES], instead="another --out",
+                                   resume=f"--init-from {out / 'agent.pt'} --out NEW_FOLDER")
+            train_and_evaluate(args, config, env_kwargs, out)
+    except OutputInUseError as error:
+        parser.error(str(error))
 
+
+def train_and_evaluate(args: argparse.Namespace, config: ppo.PPOConfig, env_kwargs: dict, out: Path) -> None:
+    """Train as the command line says, evaluate on held-out layouts, and write OUTPUT_FILES into ``out``."""
     envs = DiffDriveNavVectorEnv(config.num_envs, nthread=args.threads, **env_kwargs)
     agent = ppo.load_agent(args.init_from) if args.init_from else None
     start = time.perf_counter()
@@ -65,8 +83,8 @@ def main() -> None:
                    eval_success_rate=result.success_rate, eval_collision_rate=result.collision_rate,
                    eval_mean_return=result.mean_return, eval_mean_length=result.mean_length,
                    train_success_last5=sum(history.success_rate[-5:]) / 5)
-    (out / "history.json").write_text(json.dumps(history.as_dict()))
-    (out / "result.json").write_text(json.dumps(summary, indent=1))
+    atomic_write_bytes(out / "history.json", json.dumps(history.as_dict()).encode())
+    atomic_write_bytes(out / "result.json", json.dumps(summary, indent=1).encode())
     print(json.dumps({k: v for k, v in summary.items() if k != "config"}, indent=1))
 
 

@@ -9,7 +9,8 @@ history, evaluation returns, wall time, env steps). Stopped early, continue from
 ``--resume OUT.pt`` (the weights only: a resumed DQN refills its replay memory and explores at its final epsilon), and a
 budget of its own: give ``--minutes`` the time still wanted. Resumed in place (the same ``--out``), the earlier run's
 OUT.json is kept inside the new one (``earlier_runs``). An ``--out`` that holds another run's files is refused unless
-``--overwrite`` says to replace them, so an hour of training is never lost to a command typed twice. With
+``--overwrite`` says to replace them, so an hour of training is never lost to a command typed twice, and while a run
+goes on it holds OUT.lock, so a second run given the same ``--out`` at the same time refuses at once. With
 ``--record NAME`` it also writes a benchmark record ``NAME_seed<seed>.json`` into the results folder
 (``rlcourse.record_result``; the benchmark's entries ``01-ale`` and ``02-ale`` run this script so).
 """
@@ -30,7 +31,14 @@ import torch
 
 from rlcourse.algos import dqn
 from rlcourse.algos import policy_gradient as pg
-from rlcourse.checkpoints import CheckpointError, PeriodicCheckpoint, atomic_write_bytes
+from rlcourse.checkpoints import (
+    CheckpointError,
+    OutputInUseError,
+    PeriodicCheckpoint,
+    atomic_write_bytes,
+    refuse_earlier_run,
+    run_lock,
+)
 from rlcourse.evaluation import time_to_target
 from rlcourse.results import record_result
 
@@ -74,10 +82,12 @@ def check_out(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list
     """
     weights, record = Path(args.out + ".pt"), Path(args.out + ".json")
     in_place = args.resume is not None and Path(args.resume).resolve() == weights.resolve()
-    if not in_place and not args.overwrite and (weights.exists() or record.exists()):
-        found = " and ".join(str(path) for path in (weights, record) if path.exists())
-        parser.error(f"--out {args.out}: {found} already exist (an earlier run). Continue that run with "
-                     f"--resume {weights} --out {args.out}, choose another --out, or add --overwrite to replace it.")
+    if not in_place and not args.overwrite:
+        try:
+            refuse_earlier_run(f"--out {args.out}", (weights, record), instead="another --out",
+                               resume=f"--resume {weights} --out {args.out}")
+        except OutputInUseError as error:
+            parser.error(str(error))
     if not in_place or not record.exists():
         return []
     try:
@@ -117,12 +127,22 @@ def main() -> None:
         parser.error(f"--checkpoint-minutes must be more than 0, got {args.checkpoint_minutes}")
 
     torch.set_num_threads(args.threads)
-    algorithm, make_config, save, load = CONFIGS[args.config]
+    make_config = CONFIGS[args.config][1]
     config_class = make_config if isinstance(make_config, type) else make_config.__self__
     try:
         config = make_config(**parse_overrides(args.set, config_class))
     except ValueError as error:
         parser.error(str(error))
+    try:  # held while it runs: a second run given the same --out at the same time refuses at once
+        with run_lock(args.out + ".lock", f"--out {args.out}"):
+            train_and_record(parser, args, config)
+    except OutputInUseError as error:
+        parser.error(str(error))
+
+
+def train_and_record(parser: argparse.ArgumentParser, args: argparse.Namespace, config) -> None:
+    """Train ``config`` as the command line says, evaluate, and write OUT.pt, OUT.json (and the record)."""
+    algorithm, _, save, load = CONFIGS[args.config]
     earlier_runs = check_out(parser, args)
     start_from = {}
     if args.resume:

@@ -197,3 +197,68 @@ def test_a_mistyped_pair_fails_the_generator_and_the_check(tmp_path, capsys, mon
     assert build_notebooks.main([]) == 2 and build_notebooks.main(["--check"]) == 2
     assert "looks like a solution marker" in capsys.readouterr().err
     assert not (tmp_path / "notebooks" / "09_x.ipynb").exists()
+
+
+# ---- issue 44: near-miss markers (an underscore, nbgrader's ###, a marker after code) never leak a solution ---------
+NEAR_MISSES = [("# BEGIN_SOLUTION", "# END_SOLUTION"), ("### BEGIN SOLUTION", "### END SOLUTION"),
+               ("# BEGIN-SOLUTION", "# END-SOLUTION"), ("## BEGIN SOLUTION ##", "## END SOLUTION ##"),
+               ("x = 0  # BEGIN SOLUTION", "x = 1  # END SOLUTION")]
+
+
+@pytest.mark.parametrize("begin,end", NEAR_MISSES)
+def test_near_miss_markers_are_refused(begin, end):
+    source = f"def f(x):\n    {begin}\n    return x + 1  # the answer\n    {end}\n"
+    with pytest.raises(SolutionMarkerError, match="looks like a solution marker but is not one"):
+        strip_solutions(source)
+
+
+@pytest.mark.parametrize("begin,end", NEAR_MISSES[:2])
+def test_a_near_miss_pair_fails_the_generator_and_the_check_and_copies_nothing(begin, end, tmp_path, capsys,
+                                                                               monkeypatch):
+    from rlcourse import build_notebooks
+
+    (tmp_path / "solutions").mkdir()
+    solution = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
+        f"def f(x):\n    {begin}\n    return x + 1  # the answer\n    {end}\n")])
+    nbformat.write(solution, tmp_path / "solutions" / "09_x.ipynb")
+    monkeypatch.setattr(build_notebooks, "REPO_ROOT", tmp_path)
+    assert build_notebooks.main([]) == 2 and build_notebooks.main(["--check"]) == 2
+    assert "looks like a solution marker" in capsys.readouterr().err
+    assert not (tmp_path / "notebooks" / "09_x.ipynb").exists()
+
+
+def test_comments_that_only_mention_a_solution_are_not_markers():
+    source = "def f(x):\n    # the endpoint of the solution is x\n    # beginners: see the solution below\n    return x\n"
+    assert strip_solutions(source) == source
+
+
+# ---- issue 44, item 13: a broken solution notebook and a read-only notebooks/ are one line each --------------------
+def test_invalid_json_in_solutions_is_named_with_how_to_fix_it(tmp_path, capsys, monkeypatch):
+    from rlcourse import build_notebooks
+
+    (tmp_path / "solutions").mkdir()
+    (tmp_path / "solutions" / "09_x.ipynb").write_text('{"cells": [ half a notebook')
+    monkeypatch.setattr(build_notebooks, "REPO_ROOT", tmp_path)
+    for argv in ([], ["--check"]):
+        assert build_notebooks.main(argv) == 2
+        err = capsys.readouterr().err
+        assert "solutions/09_x.ipynb is not a readable notebook (NotJSONError" in err
+        assert "git checkout solutions/09_x.ipynb" in err and "Traceback" not in err
+
+
+def test_a_read_only_notebooks_folder_is_one_line(tmp_path, capsys, monkeypatch):
+    from rlcourse import build_notebooks
+
+    course(tmp_path)
+    edit_solution(tmp_path, "# Lesson, revised")
+    temporary = tmp_path / "notebooks" / ".09_x.ipynb.tmp-1-x.ipynb"
+
+    def read_only(path, data):  # what mkstemp meets in a read-only folder (even for root, which chmod cannot stop)
+        raise PermissionError(13, "Permission denied", str(temporary))
+
+    monkeypatch.setattr(build_notebooks, "atomic_write_bytes", read_only)
+    monkeypatch.setattr(build_notebooks, "REPO_ROOT", tmp_path)
+    assert build_notebooks.main([]) == 2
+    err = capsys.readouterr().err
+    assert f"error: cannot write into {tmp_path / 'notebooks'} (PermissionError: Permission denied)" in err
+    assert "make it writable" in err and "Traceback" not in err
