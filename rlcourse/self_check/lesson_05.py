@@ -139,7 +139,7 @@ FIND_THE_BUG = Quiz("Find the bug: lesson 05", (
                     "the ratio inverted the gradient at the start of each update is $-A\\,\\nabla\\log\\pi$, "
                     "so each update makes the better-than-average actions less likely. The other bugs look "
                     "different: without clipping (a) the KL is tens to hundreds of times the healthy one and "
-                    "the clip fraction 0.6-0.8; with no gradient (c) the KL and the clip fraction are exactly "
+                    "most of the batch is clipped; with no gradient (c) the KL and the clip fraction are exactly "
                     "0 and the entropy is flat; summing across episodes (d) sends the explained variance below "
                     "0 once episodes end, while the return still climbs, more slowly. KL and clip fraction "
                     "say how far a policy moves, not in which direction: only the return and the success say "
