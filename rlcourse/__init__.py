@@ -33,7 +33,7 @@ from rlcourse.evaluation import (  # noqa: E402
     evaluate_vector_env,
     time_to_target,
 )
-from rlcourse.exercises import check, exercise, report_functions_used  # noqa: E402
+from rlcourse.exercises import check, check_fix, exercise, report_functions_used  # noqa: E402
 from rlcourse.gl_backend import RenderingUnavailableError  # noqa: E402
 from rlcourse.paths import runs_dir  # noqa: E402
 from rlcourse.progress import progress_bar  # noqa: E402
@@ -50,6 +50,7 @@ def __getattr__(name):
         "plot_learning_curve": "rlcourse.plotting", "LiveLearningCurve": "rlcourse.plotting",
         "plot_training_signals": "rlcourse.plotting", "Signal": "rlcourse.plotting",
         "show_benchmark": "rlcourse.bench",
+        "record_curves": "rlcourse.curves", "show_curves": "rlcourse.curves",
     }
     if name in lazy:
         import importlib

@@ -17,6 +17,18 @@ that looks like a marker but is not exactly one (``# BEGIN SOLUTIONS``, ``#END S
 ``# BEGIN_SOLUTION``, nbgrader's ``### BEGIN SOLUTION``, a marker after code on its line) is an
 error, so a mistyped pair can never copy a solution into notebooks/.
 
+A find-the-bug exercise gives the learner working code with a planted bug to find and fix. In the
+solution, the fixed lines sit between ``# BEGIN FIX`` and ``# END FIX``, followed in the same region
+by the planted lines, each written as a comment ``# BUG: <line>`` at the markers' indentation::
+
+        # BEGIN FIX
+        targets = rewards + gamma * (1 - terminated) * next_values
+        # BUG: targets = rewards + gamma * next_values
+        # END FIX
+
+The learner's notebook gets the planted lines as plain code, with no marker and no comment: nothing
+says where the bug is. The solution keeps both, so its reader sees what was planted.
+
 The generator never destroys a learner's work. Each notebook it writes carries, in its metadata,
 a fingerprint of its cells' sources; a notebook whose sources no longer match (a learner wrote
 exercises in it) is left as it is unless ``--force`` is given, and then a copy is kept in
@@ -42,10 +54,15 @@ from rlcourse.paths import REPO_ROOT, runs_dir
 BEGIN = "# BEGIN SOLUTION"
 END = "# END SOLUTION"
 STUB = ("# YOUR CODE HERE", "raise NotImplementedError")
-# A comment that names a solution marker, anywhere on a line: anything of this shape must be a line of exactly BEGIN or
-# END. "begin"/"end" may be followed by anything but a letter ("BEGIN_SOLUTION", "END-SOLUTION"), "#" may be repeated
-# ("### BEGIN SOLUTION", nbgrader's).
-MARKER_LIKE = re.compile(r"#[#\s]*(begin|end)(?![a-z]).*solution", re.IGNORECASE)
+BEGIN_FIX = "# BEGIN FIX"
+END_FIX = "# END FIX"
+BUG_PREFIX = "# BUG: "
+# A comment that names a solution or fix marker, anywhere on a line: anything of this shape must be a line of exactly
+# BEGIN or END (or BEGIN_FIX or END_FIX). "begin"/"end" may be followed by anything but a letter ("BEGIN_SOLUTION",
+# "END-SOLUTION"), "#" may be repeated ("### BEGIN SOLUTION", nbgrader's).
+MARKER_LIKE = re.compile(r"#[#\s]*(begin|end)(?![a-z]).*(solution|fix)", re.IGNORECASE)
+# A planted line of a fix region, or something that looks like one.
+BUG_LIKE = re.compile(r"^#+\s*bug\s*:", re.IGNORECASE)
 
 
 class SolutionMarkerError(ValueError):
@@ -57,31 +74,51 @@ class SolutionNotebookError(ValueError):
 
 
 def strip_solutions(source: str, where: str = "cell") -> str:
-    """Replace every solution region in a code cell's ``source`` with the stub."""
+    """Replace every solution region in a code cell's ``source`` with the stub, and every fix region with its
+    planted lines (its ``# BUG: `` comments, uncommented)."""
     out: list[str] = []
-    inside_since: int | None = None
+    region: tuple[str, int, str] | None = None  # the marker that opened it, its line number, its indentation
+    planted = 0
     for number, line in enumerate(source.split("\n"), start=1):
         stripped = line.strip()
-        if stripped == BEGIN:
-            if inside_since is not None:
-                raise SolutionMarkerError(f"{where}, line {number}: {BEGIN} inside a region opened on line {inside_since}")
-            indent = line[: len(line) - len(line.lstrip())]
+        indent = line[: len(line) - len(line.lstrip())]
+        if stripped in (BEGIN, BEGIN_FIX):
+            if region is not None:
+                raise SolutionMarkerError(f"{where}, line {number}: {stripped} inside a region opened on line "
+                                          f"{region[1]}")
             if not indent:
-                raise SolutionMarkerError(f"{where}, line {number}: a solution region must sit inside a function body "
-                                          "(indented), so that the stub can raise NotImplementedError")
-            out.extend(indent + stub for stub in STUB)
-            inside_since = number
-        elif stripped == END:
-            if inside_since is None:
-                raise SolutionMarkerError(f"{where}, line {number}: {END} without {BEGIN}")
-            inside_since = None
+                raise SolutionMarkerError(f"{where}, line {number}: a {stripped} region must sit inside a function "
+                                          "body (indented), so that the stub can raise NotImplementedError")
+            if stripped == BEGIN:
+                out.extend(indent + stub for stub in STUB)
+            region, planted = (stripped, number, indent), 0
+        elif stripped in (END, END_FIX):
+            opening = BEGIN if stripped == END else BEGIN_FIX
+            if region is None or region[0] != opening:
+                raise SolutionMarkerError(f"{where}, line {number}: {stripped} without {opening}")
+            if stripped == END_FIX and not planted:
+                raise SolutionMarkerError(f"{where}, line {region[1]}: a {BEGIN_FIX} region needs its planted "
+                                          f"lines, each written '{BUG_PREFIX}<line>', before {END_FIX}")
+            region = None
         elif MARKER_LIKE.search(stripped):
-            raise SolutionMarkerError(f"{where}, line {number}: {stripped!r} looks like a solution marker but is not "
-                                      f"one: write exactly {BEGIN!r} and {END!r}, each on a line of its own")
-        elif inside_since is None:
+            raise SolutionMarkerError(f"{where}, line {number}: {stripped!r} looks like a solution marker but is not one: "
+                                      f"write "
+                                      f"exactly {BEGIN!r} and {END!r} (or {BEGIN_FIX!r} and {END_FIX!r}), each on a "
+                                      "line of its own")
+        elif BUG_LIKE.match(stripped):
+            if region is None or region[0] != BEGIN_FIX:
+                raise SolutionMarkerError(f"{where}, line {number}: {stripped!r} is a planted line outside a "
+                                          f"{BEGIN_FIX} ... {END_FIX} region")
+            if not line.startswith(region[2] + BUG_PREFIX):
+                raise SolutionMarkerError(f"{where}, line {number}: write a planted line as '{BUG_PREFIX}<line>' at "
+                                          f"the indentation of its {BEGIN_FIX} marker, got {line!r}")
+            out.append(region[2] + line[len(region[2] + BUG_PREFIX):])
+            planted += 1
+        elif region is None:
             out.append(line)
-    if inside_since is not None:
-        raise SolutionMarkerError(f"{where}: {BEGIN} on line {inside_since} has no {END}")
+    if region is not None:
+        closing = END if region[0] == BEGIN else END_FIX
+        raise SolutionMarkerError(f"{where}: {region[0]} on line {region[1]} has no {closing}")
     return "\n".join(out)
 
 

@@ -404,12 +404,50 @@ def check(function: Callable, cases: Iterable, **tolerances) -> CheckResult:
     if reference is None:
         raise TypeError(f"{getattr(function, '__name__', function)!r} is not an exercise: "
                         "decorate it with @rlcourse.exercise(number, reference=...).")
-    result = check_against_reference(function, reference, cases, number=function.exercise_number, **tolerances)
+    return _report(check_against_reference(function, reference, cases, number=function.exercise_number, **tolerances))
+
+
+def _report(result: CheckResult) -> CheckResult:
+    """Print a check's outcome; raise where ``RLCOURSE_STRICT_CHECKS`` asks (under the tests)."""
     print(result.message)
     strictness = os.environ.get(STRICT_VARIABLE, "").strip().lower()
     if (result.status == "failed" and strictness in ("failed", "all")) or (result.status == "not done" and strictness == "all"):
         raise ExerciseCheckError(result.message)
     return result
+
+
+def check_fix(function: Callable, cases: Iterable, *, planted: Callable, **tolerances) -> CheckResult:
+    """Check a find-the-bug exercise: the learner's edit of shipped code that has a planted bug in it, and print it.
+
+    The exercise is made with :func:`exercise` as any other (its ``reference`` is the code without the bug); the
+    learner's notebook holds the code with the bug (``# BEGIN FIX`` in the solution, see
+    :mod:`rlcourse.build_notebooks`). The outcome is "passed" when the function now behaves as the reference on
+    every case (values, what it changes, gradients: :func:`check_against_reference`), "not done" while it still
+    behaves as ``planted`` (the shipped code with the bug) on every case, and "failed" when it behaves as neither.
+
+    Args:
+        function: the exercise (decorated with :func:`exercise`).
+        cases: as for :func:`check_against_reference`; they must tell the planted code from the reference.
+        planted: the shipped code with its bug, as a function of the same signature.
+        tolerances: ``calls``, ``draws``, ``constants``, ``rtol``, ``atol`` as for :func:`check_against_reference`.
+    """
+    reference = getattr(function, "reference", None)
+    if reference is None:
+        raise TypeError(f"{getattr(function, '__name__', function)!r} is not an exercise: "
+                        "decorate it with @rlcourse.exercise(number, reference=...).")
+    number = function.exercise_number
+    cases = list(cases)
+    result = check_against_reference(function, reference, cases, number=number, **tolerances)
+    if result.status == "passed":
+        result.message = f"Exercise {number} `{result.name}`: fixed: it now behaves as the code without the bug " \
+                         f"({len(cases)} cases)."
+    elif check_against_reference(function, planted, cases, number=number, **tolerances).passed:
+        result = CheckResult(number, result.name, "not done",
+                             f"Exercise {number} `{result.name}`: not fixed yet: it still behaves as the code with "
+                             "the bug in every case. Read it line by line against what the curves above show.")
+    else:
+        result.message += "\n  (your edit changed what the function does, but not into what it should do)"
+    return _report(result)
 
 
 def _to_numpy(value):

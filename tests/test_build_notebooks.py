@@ -262,3 +262,35 @@ def test_a_read_only_notebooks_folder_is_one_line(tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err
     assert f"error: cannot write into {tmp_path / 'notebooks'} (PermissionError: Permission denied)" in err
     assert "make it writable" in err and "Traceback" not in err
+
+
+FIX_SOURCE = '''def targets(rewards, next_values, terminated, gamma):
+    """TD targets."""
+    # BEGIN FIX
+    return rewards + gamma * (1 - terminated) * next_values
+    # BUG: return rewards + gamma * next_values
+    # END FIX
+'''
+
+
+def test_a_fix_region_gives_the_learner_the_planted_lines_with_nothing_to_say_where_they_are():
+    out = strip_solutions(FIX_SOURCE)
+    assert out == ('def targets(rewards, next_values, terminated, gamma):\n    """TD targets."""\n'
+                   "    return rewards + gamma * next_values\n")
+    assert "FIX" not in out and "BUG" not in out and "terminated) *" not in out
+
+
+@pytest.mark.parametrize("source,message", [
+    ("def f(x):\n    # BEGIN FIX\n    return x\n    # END FIX\n", "needs its planted lines"),
+    ("def f(x):\n    # BEGIN FIX\n    return x\n    # BUG: return -x\n", "has no # END FIX"),
+    ("def f(x):\n    # BEGIN FIX\n    return x\n    # BUG: return -x\n    # END SOLUTION\n", "without # BEGIN SOLUTION"),
+    ("def f(x):\n    return x\n    # BUG: return -x\n", "outside a # BEGIN FIX"),
+    ("def f(x):\n    # BEGIN FIX\n    return x\n    #BUG: return -x\n    # END FIX\n", "write a planted line as"),
+    ("def f(x):\n    # BEGIN FIX\n    return x\n      # BUG: return -x\n    # END FIX\n", "write a planted line as"),
+    ("def f(x):\n    # BEGIN FIXES\n    return x\n    # END FIX\n", "looks like a solution marker"),
+    ("def f(x):\n    # BEGIN FIX\n    # BEGIN SOLUTION\n    return x\n    # END SOLUTION\n    # END FIX\n",
+     "inside a region opened on line 2"),
+])
+def test_a_malformed_fix_region_is_an_error_that_says_what_to_write(source, message):
+    with pytest.raises(SolutionMarkerError, match=message):
+        strip_solutions(source)

@@ -423,3 +423,42 @@ def test_inputs_named_constants_are_not_differentiated():
                                        target(rewards, next_q.detach(), terminated, gamma),
                                        target, [case], constants=("terminated",))
     assert detached.status == "failed" and "`next_q`" in detached.message
+
+
+def _targets_reference(rewards, next_values, terminated, gamma=0.9):
+    return rewards + gamma * (1 - terminated) * next_values
+
+
+def _targets_planted(rewards, next_values, terminated, gamma=0.9):
+    return rewards + gamma * next_values
+
+
+FIX_CASES = [dict(rewards=np.array([1.0, 0.0, -1.0]), next_values=np.array([0.5, 2.0, 1.0]),
+                  terminated=np.array([0.0, 1.0, 0.0]))]
+
+
+@pytest.mark.parametrize("body,status", [
+    (_targets_reference, "passed"),
+    (_targets_planted, "not done"),
+    (lambda rewards, next_values, terminated, gamma=0.9: rewards + gamma * terminated * next_values, "failed"),
+])
+def test_check_fix_tells_a_fix_from_the_shipped_bug_and_from_a_new_one(body, status, monkeypatch, capsys):
+    from rlcourse.exercises import check_fix, exercise
+
+    monkeypatch.delenv("RLCOURSE_STRICT_CHECKS", raising=False)
+    learner = exercise("9.1", reference=_targets_reference)(body)
+    result = check_fix(learner, FIX_CASES, planted=_targets_planted)
+    assert result.status == status
+    out = capsys.readouterr().out
+    assert {"passed": "fixed", "not done": "not fixed yet", "failed": "not into what it should do"}[status] in out
+
+
+def test_check_fix_raises_under_the_tests_where_check_does(monkeypatch):
+    from rlcourse.exercises import ExerciseCheckError, check_fix, exercise
+
+    planted = exercise("9.1", reference=_targets_reference)(_targets_planted)
+    monkeypatch.setenv("RLCOURSE_STRICT_CHECKS", "failed")
+    assert check_fix(planted, FIX_CASES, planted=_targets_planted).status == "not done"  # the learner's notebook runs
+    monkeypatch.setenv("RLCOURSE_STRICT_CHECKS", "all")
+    with pytest.raises(ExerciseCheckError, match="not fixed yet"):  # a solution that still has the bug fails
+        check_fix(planted, FIX_CASES, planted=_targets_planted)
