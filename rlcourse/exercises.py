@@ -155,11 +155,18 @@ def check_against_reference(function: Callable, reference: Callable, cases: Iter
                                f"Exercise {number} `{name}`: case {index}: {'after the call' if repeats == 1 else after[1:]}"
                                f" its inputs are not as the reference leaves them.\n  inputs:   {shown}\n  ({changed})")
         if draws:
-            difference = _distribution_difference(expected, got)
+            difference = _distribution_difference(expected, got) or _joint_difference(expected, got)
             if difference is not None:
                 return CheckResult(number, name, "failed",
                                    f"Exercise {number} `{name}`: case {index}: over {draws} draws its samples do not "
                                    f"follow the reference's distribution.\n  inputs:   {shown}\n  ({difference})")
+            if _ignores_its_generator(learner, reference, args, kwargs):
+                return CheckResult(number, name, "failed",
+                                   f"Exercise {number} `{name}`: case {index}: its samples do not come from the "
+                                   "generator it is given: called twice with generators in the same state, it drew "
+                                   "different samples (the global random state differed between the calls). Pass "
+                                   "the generator to every random call (generator=..., or the Generator's own "
+                                   f"methods), so that a seeded run repeats.\n  inputs:   {shown}")
         else:
             difference = _difference(expected[-1], got[-1], rtol, atol)
             if difference is not None:
@@ -281,6 +288,72 @@ def _distribution_difference(expected: list, got: list) -> str | None:
             return (f"the {what} of its samples {_position(position, shape)} is {got_stat[position]:.4g}, "
                     f"the reference's {ref_stat[position]:.4g}")
     return None
+
+
+def _joint_difference(expected: list, got: list) -> str | None:
+    """None when integer draws at two positions come together as often as the reference's do (a batch of
+    independent draws, not one coin for all rows); checked for the first position against the second and the last."""
+    reference_draws = np.stack([np.asarray(_to_numpy(e)) for e in expected]).reshape(len(expected), -1)
+    learner_draws = np.stack([np.asarray(_to_numpy(g)) for g in got]).reshape(len(got), -1)
+    if not (np.issubdtype(reference_draws.dtype, np.integer) or reference_draws.dtype == bool):
+        return None
+    draws, size = reference_draws.shape
+    shape = np.asarray(_to_numpy(expected[0])).shape
+    for other in sorted({1, size - 1} - {0}) if size > 1 else []:
+        ref_pairs = _pair_frequencies(reference_draws[:, 0], reference_draws[:, other])
+        got_pairs = _pair_frequencies(learner_draws[:, 0], learner_draws[:, other])
+        for pair in ref_pairs.keys() | got_pairs.keys():
+            p_ref, p_got = ref_pairs.get(pair, 0.0), got_pairs.get(pair, 0.0)
+            pooled = (p_ref + p_got) / 2
+            if abs(p_ref - p_got) > 5 * np.sqrt(2 * pooled * (1 - pooled) / draws) + 2 / draws:
+                return (f"the values {pair[0]} {_position(0, shape)} and {pair[1]} {_position(other, shape)} come "
+                        f"together {p_got:.1%} of the time, the reference's {p_ref:.1%}: each row's draws must be "
+                        "independent of the others' (one random number per row, not one for the whole batch)")
+    return None
+
+
+def _pair_frequencies(first: np.ndarray, second: np.ndarray) -> dict[tuple, float]:
+    pairs, counts = np.unique(np.stack([first, second], axis=1), axis=0, return_counts=True)
+    return {(a.item(), b.item()): count / len(first) for (a, b), count in zip(pairs, counts)}
+
+
+def _ignores_its_generator(learner: Callable, reference: Callable, args: tuple, kwargs: Mapping) -> bool:
+    """True when a case passes a random generator, the reference's draw depends only on it, and the learner's does
+    not: two calls on copies of the case (generators in the same state) under different global random states."""
+    import random
+
+    try:
+        import torch
+    except ImportError:
+        torch = None
+    values = (*args, *kwargs.values())
+    if not any(isinstance(v, np.random.Generator) or (torch is not None and isinstance(v, torch.Generator))
+               for v in values):
+        return False
+    saved = (random.getstate(), np.random.get_state(), torch.get_rng_state() if torch is not None else None)
+
+    def draw_twice(function: Callable) -> tuple:
+        outputs = []
+        for global_seed in (12345, 54321):
+            random.seed(global_seed)
+            np.random.seed(global_seed)
+            if torch is not None:
+                torch.manual_seed(global_seed)
+            call_args, call_kwargs = copy.deepcopy((args, kwargs))
+            outputs.append(function(*call_args, **call_kwargs))
+        return tuple(outputs)
+
+    try:
+        reference_draws = draw_twice(reference)
+        if _difference(reference_draws[0], reference_draws[1], 0.0, 0.0) is not None:
+            return False  # the reference itself draws from the global state here: nothing to hold the learner to
+        learner_draws = draw_twice(learner)
+        return _difference(learner_draws[0], learner_draws[1], 0.0, 0.0) is not None
+    finally:
+        random.setstate(saved[0])
+        np.random.set_state(saved[1])
+        if torch is not None:
+            torch.set_rng_state(saved[2])
 
 
 def _position(flat_index: int, shape: tuple) -> str:
@@ -458,6 +531,9 @@ def _to_numpy(value):
 
 def _difference(expected, got, rtol: float, atol: float) -> str | None:
     """None when ``got`` matches ``expected``; otherwise a short reason that says where."""
+    if isinstance(expected, (int, float)) and not isinstance(expected, bool) and type(got).__name__ == "Tensor":
+        return (f"expected a Python number ({type(expected).__name__}), got a {_kind(got)}: the trainer records "
+                "this value in its history, so return a plain number (.item())")
     if _is_array(expected) and not _is_array(got) and getattr(expected, "ndim", 0) > 0:
         return f"expected a {_kind(expected)}, got {_kind(got)}"
     if _is_array(expected) and _is_array(got) and getattr(expected, "ndim", 0) > 0 and _kind(expected) != _kind(got):

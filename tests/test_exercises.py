@@ -462,3 +462,74 @@ def test_check_fix_raises_under_the_tests_where_check_does(monkeypatch):
     monkeypatch.setenv("RLCOURSE_STRICT_CHECKS", "all")
     with pytest.raises(ExerciseCheckError, match="not fixed yet"):  # a solution that still has the bug fails
         check_fix(planted, FIX_CASES, planted=_targets_planted)
+
+
+# ---- issue 41: what got through the checks -----------------------------------------------------
+def _epsilon_greedy_one_coin(q_values, epsilon, generator=None):
+    """Right for each row alone, wrong for the batch: one coin decides for every row."""
+    batch, num_actions = q_values.shape
+    explore = torch.rand(1, generator=generator) < epsilon
+    random_actions = torch.randint(num_actions, (batch,), generator=generator)
+    return torch.where(explore, random_actions, q_values.argmax(dim=-1))
+
+
+def _epsilon_greedy_global_state(q_values, epsilon, generator=None):
+    """Right distribution, but from the global random state: a seeded run would not repeat."""
+    batch, num_actions = q_values.shape
+    explore = torch.rand(batch) < epsilon
+    return torch.where(explore, torch.randint(num_actions, (batch,)), q_values.argmax(dim=-1))
+
+
+def _epsilon_greedy_cases():
+    q_values = torch.tensor([[1.0, 0.0, -1.0], [0.0, 2.0, 1.0], [0.5, 0.4, 0.6], [3.0, 2.0, 1.0]])
+    return [dict(q_values=q_values, epsilon=0.5, generator=torch.Generator().manual_seed(3))]
+
+
+@pytest.mark.parametrize("wrong,reason", [
+    (_epsilon_greedy_one_coin, "come together"),
+    (_epsilon_greedy_global_state, "do not come from the generator it is given"),
+])
+def test_a_sampler_check_fails_one_coin_for_the_batch_and_an_ignored_generator(wrong, reason):
+    from rlcourse.algos.dqn import epsilon_greedy_actions
+
+    result = check_against_reference(wrong, epsilon_greedy_actions, _epsilon_greedy_cases(), draws=2000)
+    assert result.status == "failed" and reason in result.message, result.message
+    assert check_against_reference(epsilon_greedy_actions, epsilon_greedy_actions, _epsilon_greedy_cases(),
+                                   draws=2000).passed
+
+
+def test_the_generator_check_leaves_the_global_random_state_as_it_was():
+    from rlcourse.algos.dqn import epsilon_greedy_actions
+
+    torch.manual_seed(7)
+    np.random.seed(7)
+    expected = (torch.rand(3), np.random.rand(3))
+    torch.manual_seed(7)
+    np.random.seed(7)
+    check_against_reference(epsilon_greedy_actions, epsilon_greedy_actions, _epsilon_greedy_cases(), draws=50)
+    assert torch.equal(torch.rand(3), expected[0]) and np.array_equal(np.random.rand(3), expected[1])
+
+
+def test_a_numpy_sampler_that_ignores_its_generator_fails():
+    def reference(size, rng):
+        return rng.integers(0, 10, size)
+
+    def global_state(size, rng):
+        return np.random.randint(0, 10, size)
+
+    result = check_against_reference(global_state, reference, [(5, np.random.default_rng(0))], draws=500)
+    assert result.status == "failed" and "generator it is given" in result.message
+
+
+def test_an_update_that_returns_tensors_where_the_trainer_needs_numbers_fails():
+    """Issue 41: such an update passed, and the trainer then crashed at its first history row."""
+    def reference(weights):
+        loss = (weights ** 2).sum()
+        return {"loss": float(loss), "steps": 1}
+
+    def returns_tensors(weights):
+        loss = (weights ** 2).sum()
+        return {"loss": loss, "steps": 1}
+
+    result = check_against_reference(returns_tensors, reference, [dict(weights=torch.tensor([1.0, 2.0]))])
+    assert result.status == "failed" and "return a plain number (.item())" in result.message, result.message

@@ -88,9 +88,16 @@ SAMPLE_WRONG = {
     "its own generator, seeded afresh at every call": [
         ("1, generator=generator)", "1, generator=torch.Generator().manual_seed(0))")],
     "(B, 1) instead of (B,)": [(".squeeze(-1)\n", "\n")],
+    # issue 41: the right distribution, but from the global random state: a seeded run would not repeat
+    "the generator ignored (torch.multinomial without it)": [("1, generator=generator)", "1)")],
+    "the generator ignored (torch.distributions.Categorical, which takes none)": [
+        (SAMPLE, "    return torch.distributions.Categorical(logits=logits).sample()")],
+    "one uniform for the whole batch (inverse of the cumulative distribution)": [
+        (SAMPLE, "    uniform = torch.rand(1, 1, generator=generator)\n"
+                 "    below = (uniform > torch.softmax(logits, dim=-1).cumsum(dim=-1)).sum(dim=-1)\n"
+                 "    return below.clamp(max=logits.shape[-1] - 1)")],
 }
 SAMPLE_RIGHT = {
-    "torch.distributions.Categorical": [(SAMPLE, "    return torch.distributions.Categorical(logits=logits).sample()")],
     "the Gumbel-max trick": [(SAMPLE, "    uniform = torch.rand(logits.shape, generator=generator)\n"
                                       "    return (logits - torch.log(-torch.log(uniform))).argmax(dim=-1)")],
     "the inverse of the cumulative distribution": [
