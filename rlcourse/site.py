@@ -276,6 +276,9 @@ CSS = """\
 /* rlcourse site: videos and wide tables fit the page */
 video { max-width: 100%; height: auto; }
 .cell_output table, .bd-article table { display: block; overflow-x: auto; }
+/* MathJax's hidden MathML copy for screen readers asks for its TeX fonts (\\mathbb: MathJax_AMS), which the site does
+   not ship (jupyter-server-mathjax has the STIX-Web ones only): a plain font there, the copy is never seen */
+.MJX_Assistive_MathML, .MJX_Assistive_MathML * { font-family: serif !important; }
 """
 
 

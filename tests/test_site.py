@@ -95,8 +95,10 @@ def test_lesson_page_opened_from_disk_in_chromium_shows_video_plot_and_math(brow
         page = browser.new_page(viewport={"width": 1280, "height": 900})
         requests = RequestLog(page)
         failed = []
-        page.on("requestfailed", lambda request: failed.append(request.url)
-                if not request.url.startswith("about:") else None)
+        # A request still in flight when the test moves to the next page (MathJax probing for a font) is aborted by
+        # the navigation, not missing: only other failures (a file not found) count.
+        page.on("requestfailed", lambda request: failed.append(f"{request.url} ({request.failure})")
+                if not request.url.startswith("about:") and "ERR_ABORTED" not in (request.failure or "") else None)
         page.goto(page_path.as_uri(), wait_until="load")
 
         plots = page.locator("img[src*='_images/']")
