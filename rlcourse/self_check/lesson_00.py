@@ -1,22 +1,25 @@
-"""Lesson 00's self-check: the Gymnasium interface, the discounted return, MuJoCo's model and data,
-random search."""
+"""Lesson 00's self-check: terminated against truncated (and what each means for a target), the discounted return,
+the Bellman expectation equation, MuJoCo's model and data."""
 
 from rlcourse.self_check import Question, Quiz
 
 QUIZ = Quiz("Self-check: lesson 00", (
     Question(
-        "An episode of `InvertedPendulum-v5` reaches its 1,000-step limit with the pole still up. "
-        "What does the last `step` return?",
+        "An episode of `FrozenLake-v1` reaches its time limit on a frozen tile. What does the last `step` return, "
+        "and what is Q-learning's target for that last transition?",
         choices={
-            "a": "`terminated=True`, `truncated=False`",
-            "b": "`terminated=False`, `truncated=True`",
-            "c": "`terminated=True`, `truncated=True`",
+            "a": "`terminated=True`, `truncated=False`; the target is $r$",
+            "b": "`terminated=False`, `truncated=True`; the target is $r + \\gamma \\max_{a'} Q(s', a')$",
+            "c": "`terminated=False`, `truncated=True`; the target is $r$, since the episode is over",
+            "d": "`terminated=True`, `truncated=True`; the target is $r$",
         },
         answer="b",
-        explanation="The task did not end (the pole is up); the clock stopped it. *Truncated* says the episode "
-                    "could have gone on, so an algorithm that estimates the value of the last state should still "
-                    "count the future rewards it would have earned (lessons 03 to 05 do exactly that).",
-        hint="Reread section 1: which of the two flags means the task itself ended?",
+        explanation="The task did not end (no hole, no goal); the clock stopped it. *Truncated* says the episode "
+                    "could have gone on, so the target still counts what the tile is worth, "
+                    "$\\max_{a'} Q(s', a')$. Only a terminal state (a hole or the goal) has no future. PPO's "
+                    "advantages in lessons 04 and 05, and the critic of lesson 03, bootstrap past a time limit the "
+                    "same way.",
+        hint="Reread section 1 (which flag means the task itself ended?) and the first point of section 6.",
     ),
     Question(
         "The rewards of an episode are $r = (1, 1, 1, 1)$ and $\\gamma = 0.5$. What is the discounted return $G$?",
@@ -24,6 +27,18 @@ QUIZ = Quiz("Self-check: lesson 00", (
         explanation="$G = 1 + 0.5 + 0.25 + 0.125 = 1.875$: each step later is worth half as much. With "
                     "$\\gamma = 1$ it would be 4, the episode's length.",
         hint="Write out $\\sum_t \\gamma^t r_t$ term by term, starting from $t = 0$.",
+    ),
+    Question(
+        "In a state $s$ a policy takes action $a$ or action $b$, with probability 1/2 each. Action $a$ gives a "
+        "reward of 1 and ends the episode; action $b$ gives a reward of 0 and always leads to a state $s'$ with "
+        "$V^\\pi(s') = 2$. With $\\gamma = 0.9$, what is $V^\\pi(s)$?",
+        answer=1.4, tolerance=1e-3,
+        explanation="The Bellman expectation equation: $V^\\pi(s) = \\tfrac12 (1 + 0.9 \\cdot 0) + "
+                    "\\tfrac12 (0 + 0.9 \\cdot 2) = 0.5 + 0.9 = 1.4$. After $a$ the episode has ended, and a "
+                    "terminal state is worth 0. The optimal value would take the better action instead of the "
+                    "average: $\\max(1, 1.8) = 1.8$, the Bellman optimality equation.",
+        hint="Reread section 4: average over the actions the bracket $r(s, a) + \\gamma \\sum_{s'} p(s' \\mid s, a) "
+             "V^\\pi(s')$.",
     ),
     Question(
         "In MuJoCo, where is the pendulum's angle kept while you step it?",
@@ -36,15 +51,6 @@ QUIZ = Quiz("Self-check: lesson 00", (
         explanation="`MjModel` is what does not change (geometry, masses, the time step); `MjData` is the state "
                     "(`qpos`, `qvel`, `time`) and everything computed from it. Two `MjData` of one model are two "
                     "simulations of the same robot, which is how the course runs many environments at once.",
-        hint="Reread section 3: which of the two objects holds what changes?",
-    ),
-    Question(
-        "Random search evaluates $w + \\nu\\delta$ and $w - \\nu\\delta$ for each of `DIRECTIONS` = 8 "
-        "directions. How many episodes does one update cost?",
-        answer=16, tolerance=0,
-        explanation="Two episodes per direction, 8 directions: 16 episodes per update, whatever `NOISE` is. "
-                    "That is why halving `DIRECTIONS` halves the env steps per update (and makes the estimate of "
-                    "the better side noisier).",
-        hint="Each direction is tried on both sides; count the episodes in section 5's update.",
+        hint="Reread section 8: which of the two objects holds what changes?",
     ),
 ))
