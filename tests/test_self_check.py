@@ -102,8 +102,10 @@ def test_every_lesson_has_a_self_check_that_its_solution_answers(name):
     found = _answer_functions(REPO_ROOT / "solutions" / name)
     module_name = f"lesson_{name[:2]}"
     assert (module_name, "QUIZ") in found, f"{name} has no self-check cell calling {module_name}.QUIZ.grade(...)"
-    if name[:2] != "00":  # every algorithm lesson also has a find-the-bug exercise
-        assert (module_name, "FIND_THE_BUG") in found, f"{name} has no find-the-bug cell"
+    if name[:2] != "00":  # every algorithm lesson also has a find-the-bug exercise: a planted bug to fix in code
+        source = "".join(cell.source for cell in nbformat.read(REPO_ROOT / "solutions" / name, as_version=4).cells
+                         if cell.cell_type == "code")
+        assert "rlcourse.check_fix(" in source and "# BEGIN FIX" in source, f"{name} has no find-the-bug in code"
     for (_, quiz_name), (quiz, answers) in found.items():
         if quiz_name == "QUIZ":
             assert 3 <= len(quiz.questions) <= 5, f"{name}: a self-check has three to five questions"
@@ -117,3 +119,27 @@ def test_the_learners_notebook_leaves_the_answers_to_the_learner(name):
     assert found, f"notebooks/{name} has no self-check cell"
     for quiz, answers in found.values():
         assert quiz.grade(answers, show=False).right == 0
+
+
+def test_the_quiz_can_be_answered_by_clicking_with_the_same_grading():
+    # issue 45: buttons (ipywidgets) beside the my_answers() dict, marked by the same Question.judge
+    quiz = Quiz("Self-check", (Question("Pick b", "b", "because b", choices={"a": "A", "b": "B `code`"}, hint="reread"),
+                               Question("How much?", 0.5, "half", tolerance=0.01)))
+    panel = quiz.buttons()
+    rows = panel.children[1:-1]
+    score = panel.children[-1]
+    assert "0 of 2 right" in score.value
+    (_, a, b), _verdict = rows[0].children[0].children, rows[0].children[1]
+    assert (a.description, b.description) == ("(a)", "(b)") and b.tooltip == "B code"
+    a.click()
+    assert a.button_style == "warning" and "0 of 2 right" in score.value
+    b.click()
+    assert b.button_style == "success" and a.button_style == "" and "1 of 2 right" in score.value
+    _, box, check = rows[1].children[0].children
+    box.value = "0.3"
+    check.click()
+    assert check.button_style == "warning" and "1 of 2 right" in score.value
+    box.value = "0.505"
+    check.click()
+    assert check.button_style == "success" and "2 of 2 right" in score.value
+    assert quiz.grade({1: "b", 2: 0.505}, show=False).all_right  # the scripted path agrees

@@ -1,16 +1,16 @@
 """Lesson 05's self-check (the reach reward's slopes, many envs against wall time, same-step autoreset,
 damped least squares, the decaying learning rate) and its find-the-bug exercise.
 
-For teachers: :func:`planted_bug_functions` gives the PPO pieces of the find-the-bug run; the bug is
-on the policy side (the probability ratio inverted), and its docstring says what it is and what it does
-to the training signals. ``FIND_THE_BUG``'s explanation says how each other candidate's curves look.
+For teachers: the find-the-bug run (section 10) trains with :func:`planted_reach_reward` as the env's reward
+(``ReachFunctions(reward=planted_reach_reward)``); its docstring says what the bug is and what it does to the
+curves. The learner's notebook ships the same code as exercise 5.6, to fix.
 """
 
 from __future__ import annotations
 
-import torch
+import numpy as np
 
-from rlcourse.algos import ppo
+from rlcourse.envs.arm_reach import RewardWeights, reach_reward
 from rlcourse.self_check import Question, Quiz
 
 QUIZ = Quiz("Self-check: lesson 05", (
@@ -95,56 +95,22 @@ QUIZ = Quiz("Self-check: lesson 05", (
 ))
 
 
-def _surrogate_of_the_planted_run(new_log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
-                                  clip_coef: float = 0.2) -> torch.Tensor:
-    """The clipped surrogate with the probability ratio inverted: exp(old - new), not exp(new - old).
+def planted_reach_reward(distance: np.ndarray, action: np.ndarray, previous_action: np.ndarray, qvel: np.ndarray,
+                         weights: RewardWeights = RewardWeights(),
+                         angle: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The planted bug: the reach reward with its near-target bonus turned inside out, ``w_b tanh(d / s_b)``
+    instead of ``w_b (1 - tanh(d / s_b))``.
 
-    The planted bug. At the start of an update (new == old) its gradient is exactly the negative
-    of the reference's, -A * grad log pi instead of A * grad log pi: gradient descent lowers the
-    probability of actions that did better than average and raises that of the worse ones, and
-    the clipping still stops each update after about the same distance (its range is now on 1/r).
-    So the approximate KL and the clip fraction look healthy while the return falls below where
-    it started and the training success stays at 0; the entropy falls as the policy commits to
-    moving away from the target.
+    Behaves as the cell the learner's notebook ships (exercise 5.6, ``reward_under_review``); the reference is
+    :func:`rlcourse.envs.arm_reach.reach_reward`. The planted bonus is the right one negated plus the constant
+    ``w_b``, so it pays for distance instead of closeness: 0 at the target, ``w_b`` far away. Its slope at the
+    target, ``w_b / s_b`` (1 per m with the default weights), cancels the distance term's ``w_d`` (1 per m)
+    there, so within a couple of centimetres of the target the reward is nearly flat: PPO brings the gripper
+    close and then has nothing left to pull it in. The run trains, the return rises, no value is out of range,
+    and PPO's signals stay healthy; the training success at 5 cm climbs later than the healthy run's, the final
+    distance stops falling at centimetres, and the policy's spread shrinks less. The fine bonus (off by
+    default) and the orientation terms are as in the reference.
     """
-    ratio = torch.exp(old_log_prob - new_log_prob)
-    unclipped = ratio * advantages
-    clipped = torch.clamp(ratio, 1.0 - clip_coef, 1.0 + clip_coef) * advantages
-    return -torch.min(unclipped, clipped).mean()
-
-
-def planted_bug_functions() -> ppo.PPOFunctions:
-    """The PPO pieces of the find-the-bug run: the reference GAE and value loss, and a policy loss
-    whose probability ratio is inverted (``exp(old_log_prob - new_log_prob)``), see
-    :func:`_surrogate_of_the_planted_run`."""
-    return ppo.PPOFunctions(policy_loss=_surrogate_of_the_planted_run)
-
-
-FIND_THE_BUG = Quiz("Find the bug: lesson 05", (
-    Question(
-        "The run beside the healthy one was trained with one of these bugs in its PPO. Which one?",
-        choices={
-            "a": "the clipping removed: the policy loss is `-(ratio * advantages).mean()`, no `min` and no "
-                 "`clamp`",
-            "b": "the probability ratio inverted: `ratio = torch.exp(old_log_prob - new_log_prob)`",
-            "c": "the new log-probabilities detached (`new_log_prob.detach()`): the policy loss gives the actor "
-                 "no gradient",
-            "d": "the advantage estimator ignores where episodes end: each episode's sum runs on into the next "
-                 "episode's rewards and values",
-        },
-        answer="b",
-        explanation="The approximate KL and the clip fraction stay in the healthy band: every update moves the "
-                    "policy about as far as a healthy one, so the trust region works. But the return falls "
-                    "below where it started and the success stays at 0: the policy moves the wrong way. With "
-                    "the ratio inverted the gradient at the start of each update is $-A\\,\\nabla\\log\\pi$, "
-                    "so each update makes the better-than-average actions less likely. The other bugs look "
-                    "different: without clipping (a) the KL is tens to hundreds of times the healthy one and "
-                    "most of the batch is clipped; with no gradient (c) the KL and the clip fraction are exactly "
-                    "0 and the entropy is flat; summing across episodes (d) sends the explained variance below "
-                    "0 once episodes end, while the return still climbs, more slowly. KL and clip fraction "
-                    "say how far a policy moves, not in which direction: only the return and the success say "
-                    "that.",
-        hint="Reread section 9: which signals say how far each update moves the policy, and which say whether "
-             "it moves the right way? Then check each candidate against both.",
-    ),
-))
+    terms = reach_reward(distance, action, previous_action, qvel, weights, angle)
+    terms["bonus"] = weights.bonus * np.tanh(distance / weights.bonus_scale)
+    return terms
