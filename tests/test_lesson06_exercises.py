@@ -9,6 +9,7 @@ the notebook uses (``check_against_reference`` with ``calls=``).
 from __future__ import annotations
 
 import functools
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -268,6 +269,12 @@ def relabel_cases(expert, buffer: imitation.ReplayBuffer) -> list[tuple]:
             (buffer, rollouts, lambda states: 3.0 * np.tanh(states[:, :3]), hopper.action_space)]
 
 
+def labels_as_acted(buffer, trajectories, expert, action_space):
+    states = np.concatenate([t.observations for t in trajectories])
+    buffer.add(states, np.concatenate([t.actions for t in trajectories]))  # the learner's own actions
+    return buffer
+
+
 def unclipped_labels(buffer, trajectories, expert, action_space):
     states = np.concatenate([t.observations for t in trajectories])
     buffer.add(states, expert(states))
@@ -294,7 +301,7 @@ def labels_one_step_late(buffer, trajectories, expert, action_space):
     return buffer
 
 
-@pytest.mark.parametrize("wrong", [lesson_06.relabel_and_aggregate_as_acted, unclipped_labels, only_the_newest,
+@pytest.mark.parametrize("wrong", [labels_as_acted, unclipped_labels, only_the_newest,
                                    only_the_last_episode, labels_one_step_late])
 def test_the_relabelling_check_fails_a_wrong_relabelling(expert, expert_buffer, wrong):
     assert outcome(wrong, imitation.relabel_and_aggregate, relabel_cases(expert, expert_buffer)) == "failed"
@@ -431,3 +438,89 @@ def test_the_iteration_check_says_what_differs(expert, expert_buffer):
     result = check_against_reference(trains_on_the_newest_data_only, imitation.dagger_iteration,
                                      iteration_cases(expert, expert_buffer), number="6.5", calls=2)
     assert "after 2 calls" in result.message, result.message
+
+
+# ---- 6.6 find the bug: dagger_iteration_to_fix ----------------------------------------------------
+def fix_cases(expert, buffer: imitation.ReplayBuffer) -> list[dict]:
+    """The lesson's check cases: section 7's small DAgger states, and one whose expert acts past the bounds."""
+    cases = iteration_cases(expert, buffer)
+    beyond_bounds = iteration_cases(expert, buffer)[0]
+    beyond_bounds.update(rng=np.random.default_rng(3), expert=lambda states: 3.0 * np.tanh(states[:, :3]))
+    return [*cases, beyond_bounds]
+
+
+def exercise_cell(folder: str) -> str:
+    """The source of exercise 6.6's cell in ``folder``/06_bc_dagger.ipynb."""
+    notebook = json.loads((REPO_ROOT / folder / "06_bc_dagger.ipynb").read_text())
+    (source,) = ["".join(cell["source"]) for cell in notebook["cells"]
+                 if cell["cell_type"] == "code" and "def dagger_iteration_to_fix(" in "".join(cell["source"])]
+    return source
+
+
+PLANTED_LINE = "labels = imitation.relabel(states, policy.policy, env.action_space)"
+
+
+def learner_function(source: str):
+    """Exercise 6.6 as the notebook defines it from ``source`` (the decorator included)."""
+    import rlcourse
+
+    namespace = {"rlcourse": rlcourse, "imitation": imitation, "np": np, "torch": torch, "gym": gym}
+    exec(compile(source, "exercise 6.6", "exec"), namespace)  # noqa: S102 (our own notebook)
+    return namespace["dagger_iteration_to_fix"]
+
+
+def shipped_with(replacements: list[tuple[str, str]]):
+    """The learner's shipped code with each ``(old, new)`` of ``replacements`` made (an attempted fix)."""
+    source = exercise_cell("notebooks")
+    for old, new in replacements:
+        assert source.count(old) == 1, old
+        source = source.replace(old, new)
+    return learner_function(source)
+
+
+def fix_outcome(function, expert, buffer, monkeypatch) -> str:
+    from rlcourse.exercises import check_fix
+
+    monkeypatch.delenv("RLCOURSE_STRICT_CHECKS", raising=False)
+    return check_fix(function, fix_cases(expert, buffer), planted=lesson_06.planted_dagger_iteration, calls=2).status
+
+
+def test_the_planted_function_behaves_as_the_learners_shipped_code(expert, expert_buffer):
+    source = exercise_cell("notebooks")
+    assert PLANTED_LINE in source and "BUG" not in source and "FIX" not in source
+    result = check_against_reference(learner_function(source), lesson_06.planted_dagger_iteration,
+                                     fix_cases(expert, expert_buffer), number="6.6", calls=2)
+    assert result.passed, result.message
+
+
+def test_the_cases_tell_the_planted_code_from_the_reference(expert, expert_buffer):
+    result = check_against_reference(lesson_06.planted_dagger_iteration, imitation.dagger_iteration,
+                                     fix_cases(expert, expert_buffer), number="6.6", calls=2)
+    assert result.status == "failed"
+
+
+def test_the_shipped_code_is_not_done_and_the_solution_passes(expert, expert_buffer, monkeypatch):
+    assert fix_outcome(learner_function(exercise_cell("notebooks")), expert, expert_buffer, monkeypatch) == "not done"
+    assert fix_outcome(learner_function(exercise_cell("solutions")), expert, expert_buffer, monkeypatch) == "passed"
+    assert fix_outcome(shipped_with([("policy.policy, env.action_space)", "expert, env.action_space)")]),
+                       expert, expert_buffer, monkeypatch) == "passed"
+
+
+WRONG_FIXES = {  # name: the (shipped text, attempted fix) replacements
+    # the expert asked, its actions not clipped to the bounds the env carries out
+    "unclipped": [(PLANTED_LINE, "labels = expert(states)")],
+    # the expert's labels added, but the learner's own pairs kept as well
+    "keeps both": [("buffer.add(states, labels)",
+                    "buffer.add(states, labels)\n        buffer.add(states, imitation.relabel(states, expert, "
+                    "env.action_space))")],
+    # overcorrects: the expert drives the rollouts too, so DAgger becomes BC on more expert data
+    "the expert drives": [("policy.policy, config.dagger_steps", "expert, config.dagger_steps"),
+                          ("policy.policy, env.action_space)", "expert, env.action_space)")],
+    # a fix of the wrong line: the learner drives and labels as before, the seed is no longer fresh
+    "the wrong line": [("seed = int(rng.integers(2**31))", "seed = None")],
+}
+
+
+@pytest.mark.parametrize("name", WRONG_FIXES)
+def test_a_wrong_fix_fails(expert, expert_buffer, monkeypatch, name):
+    assert fix_outcome(shipped_with(WRONG_FIXES[name]), expert, expert_buffer, monkeypatch) == "failed"

@@ -1,7 +1,9 @@
-"""Lesson 06's planted bug is what its find-the-bug exercise says (the relabel step keeps the learner's own
-actions), and the signals it is read from are what section 8 says they are."""
+"""Lesson 06's planted bug is what its find-the-bug exercise explains (the relabelling asks the learner, not the
+expert), its stored curves show it, and the signals it is read from are what section 8 says they are."""
 
 from __future__ import annotations
+
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -9,6 +11,7 @@ import pytest
 import torch
 
 from rlcourse.algos import imitation
+from rlcourse.curves import curves_path, stored_curves
 from rlcourse.self_check import lesson_06
 
 
@@ -31,53 +34,95 @@ def _config(**changes) -> imitation.ImitationConfig:
     return imitation.ImitationConfig(**settings)
 
 
-def test_only_the_relabel_step_is_planted():
-    functions = lesson_06.planted_bug_functions()
-    reference = imitation.ImitationFunctions()
-    assert functions.collect_trajectories is reference.collect_trajectories
-    assert functions.sample is reference.sample
-    assert functions.bc_update is reference.bc_update
-    assert functions.relabel_and_aggregate is lesson_06.relabel_and_aggregate_as_acted
-    assert functions.relabel_and_aggregate is not reference.relabel_and_aggregate
+def _iteration_state(env: gym.Env, seed: int = 0):
+    """A learner, its optimiser, a buffer of expert pairs and a generator: one small DAgger state on the pendulum."""
+    torch.manual_seed(seed)
+    learner = imitation.MLPPolicy(4, 1)
+    experts_own = imitation.collect_trajectories(env, pendulum_expert, 60, 30, seed)
+    buffer = imitation.ReplayBuffer()
+    buffer.add(np.concatenate([t.observations for t in experts_own]), np.concatenate([t.actions for t in experts_own]))
+    return learner, torch.optim.Adam(learner.parameters(), lr=1e-3), buffer, np.random.default_rng(seed)
 
 
-def test_the_planted_step_adds_the_same_states_with_the_learners_actions_and_never_asks_the_expert():
+def test_the_planted_iteration_labels_the_learners_states_with_the_learners_own_actions():
+    """Everything but the labels is DAgger's: the same states added to the same buffer, the same training."""
+    config = _config(train_steps_per_iteration=0, dagger_steps=60, episode_length=30)
     env = gym.make("InvertedPendulum-v5")
-    rollouts = _learner_rollouts(env)
-    states = np.concatenate([t.observations for t in rollouts])
-    acted = np.concatenate([t.actions for t in rollouts])
+    learner, optimizer, buffer, rng = _iteration_state(env)
+    before = len(buffer)
 
     def never_asked(observations):
-        raise AssertionError("the planted step asked the expert")
+        raise AssertionError("the planted iteration asked the expert")
 
-    start = imitation.ReplayBuffer()
-    start.add(np.ones((5, 4)), np.full((5, 1), 0.5))
-    planted = lesson_06.relabel_and_aggregate_as_acted(start, rollouts, never_asked, env.action_space)
-    assert len(planted) == 5 + len(states)  # aggregated, not replaced
-    np.testing.assert_array_equal(planted.observations[:5], np.ones((5, 4)))
-    np.testing.assert_array_equal(planted.observations[5:], states)
-    np.testing.assert_array_equal(planted.actions[5:], acted)
-    assert planted.actions.dtype == np.float32 and planted.actions.shape == (5 + len(states), 1)
+    result = lesson_06.planted_dagger_iteration(learner, optimizer, buffer, env, never_asked, rng, config,
+                                                imitation.ImitationFunctions())
+    assert result.env_steps == len(buffer) - before >= 60  # aggregated, not replaced
+    # the same rollouts from the same seed, run again with the learner: its actions are the new labels
+    reference_env = gym.make("InvertedPendulum-v5")
+    seed = int(np.random.default_rng(0).integers(2**31))
+    visited = imitation.collect_trajectories(reference_env, learner.policy, 60, 30, seed)
+    np.testing.assert_array_equal(buffer.observations[before:], np.concatenate([t.observations for t in visited]))
+    np.testing.assert_allclose(buffer.actions[before:], np.concatenate([t.actions for t in visited]), atol=1e-6)
+    assert buffer.actions.dtype == np.float32
+    expert_labels = imitation.relabel(buffer.observations[before:], pendulum_expert, env.action_space)
+    assert np.mean((expert_labels - buffer.actions[before:]) ** 2) > 1e-3  # not what the expert says: the bug
+    assert imitation._buffer_loss(learner, _part(buffer, before)) < 1e-10  # the learner already fits them exactly
 
-    reference = imitation.relabel_and_aggregate(imitation.ReplayBuffer(), rollouts, pendulum_expert, env.action_space)
-    np.testing.assert_array_equal(reference.observations, states)  # the same states ...
-    expert_labels = imitation.relabel(states, pendulum_expert, env.action_space)
-    np.testing.assert_array_equal(reference.actions, expert_labels)
-    assert np.mean((expert_labels - acted) ** 2) > 1e-3  # ... with other labels: that is the whole bug
+
+def _part(buffer: imitation.ReplayBuffer, start: int) -> imitation.ReplayBuffer:
+    part = imitation.ReplayBuffer()
+    part.add(buffer.observations[start:], buffer.actions[start:])
+    return part
 
 
-def test_the_planted_labels_are_what_the_learner_already_does():
-    """Each new pair says "do what you did": the learner fits it exactly before training on it."""
-    env = gym.make("InvertedPendulum-v5")
-    torch.manual_seed(0)
-    learner = imitation.MLPPolicy(4, 1)
-    rollouts = imitation.collect_trajectories(env, learner.policy, 80, 40, 1)
-    buffer = lesson_06.relabel_and_aggregate_as_acted(imitation.ReplayBuffer(), rollouts, pendulum_expert,
-                                                      env.action_space)
-    assert np.all(np.abs(buffer.actions) < env.action_space.high)  # nothing clipped: labels are the raw outputs
-    assert imitation._buffer_loss(learner, buffer) < 1e-12
-    honest = imitation.relabel_and_aggregate(imitation.ReplayBuffer(), rollouts, pendulum_expert, env.action_space)
-    assert imitation._buffer_loss(learner, honest) > 1e-2
+def test_the_planted_iteration_is_the_reference_with_the_expert_where_the_learner_is_passed():
+    """One argument is wrong: given the learner as the expert, the reference does exactly what the planted code does."""
+    config = _config(train_steps_per_iteration=7, dagger_steps=60, episode_length=30)
+    env_a, env_b = gym.make("InvertedPendulum-v5"), gym.make("InvertedPendulum-v5")
+    learner_a, optimizer_a, buffer_a, rng_a = _iteration_state(env_a, seed=1)
+    learner_b, optimizer_b, buffer_b, rng_b = _iteration_state(env_b, seed=1)
+    planted = lesson_06.planted_dagger_iteration(learner_a, optimizer_a, buffer_a, env_a, pendulum_expert, rng_a,
+                                                 config, imitation.ImitationFunctions())
+    reference = imitation.dagger_iteration(learner_b, optimizer_b, buffer_b, env_b, learner_b.policy, rng_b, config,
+                                           imitation.ImitationFunctions())
+    assert planted == reference
+    np.testing.assert_array_equal(buffer_a.actions, buffer_b.actions)
+    for a, b in zip(learner_a.parameters(), learner_b.parameters()):
+        torch.testing.assert_close(a, b)
+    # without roll_out (behaviour cloning's iteration 0) the bug cannot show: the same as the reference
+    learner_c, optimizer_c, buffer_c, rng_c = _iteration_state(env_a, seed=2)
+    learner_d, optimizer_d, buffer_d, rng_d = _iteration_state(env_b, seed=2)
+    assert lesson_06.planted_dagger_iteration(learner_c, optimizer_c, buffer_c, env_a, pendulum_expert, rng_c, config,
+                                              imitation.ImitationFunctions(), roll_out=False) == \
+        imitation.dagger_iteration(learner_d, optimizer_d, buffer_d, env_b, pendulum_expert, rng_d, config,
+                                   imitation.ImitationFunctions(), roll_out=False)
+
+
+def test_the_stored_curves_hold_both_full_runs_and_show_the_bug():
+    """results/06_curves_find_the_bug.json: the healthy and the planted run, every iteration, as the lesson reads them."""
+    assert curves_path("06", "find_the_bug").is_file(), "make it with a full run of the lesson (python -m rlcourse.bench 06)"
+    assert json.loads(curves_path("06", "find_the_bug").read_text())["lesson"] == "06"
+    runs = stored_curves("06", "find_the_bug")
+    assert set(runs) == {"healthy", "planted bug"}
+    fields = {"iteration", "env_steps", "percent_of_expert", "buffer_loss", "expert_disagreement", "dataset_size"}
+    for label, run in runs.items():
+        assert fields <= set(run), label
+        assert run["iteration"] == list(range(11)), label  # the full budget: BC, then 10 DAgger iterations
+        assert all(np.isfinite(run[field]).all() for field in fields), label
+    healthy, planted = runs["healthy"], runs["planted bug"]
+    # iteration 0 is behaviour cloning, the same in both; then the pairs grow alike
+    for field in ("percent_of_expert", "buffer_loss", "expert_disagreement", "dataset_size"):
+        assert healthy[field][0] == planted[field][0], field
+    assert all(np.diff(planted["dataset_size"]) >= 1000) and all(np.diff(healthy["dataset_size"]) >= 1000)
+    # what the lesson's explanation says: the healthy run ends near the expert, the planted one below BC's level,
+    # its loss as low as the healthy run's or lower, the expert's disagreement above BC's and far above healthy's
+    assert healthy["percent_of_expert"][-1] >= 90
+    assert max(planted["percent_of_expert"][-3:]) < planted["percent_of_expert"][0]
+    assert np.median(planted["percent_of_expert"][1:]) < np.median(healthy["percent_of_expert"][1:]) - 30
+    assert planted["buffer_loss"][-1] <= healthy["buffer_loss"][-1]
+    assert np.median(planted["expert_disagreement"][1:]) > planted["expert_disagreement"][0]
+    assert np.median(planted["expert_disagreement"][1:]) > 5 * np.median(healthy["expert_disagreement"][1:])
+    assert all(p > h for p, h in zip(planted["expert_disagreement"][1:], healthy["expert_disagreement"][1:]))
 
 
 def test_the_signals_are_recorded_once_per_iteration_and_mean_what_they_say():
@@ -132,7 +177,8 @@ def test_with_the_planted_bug_the_disagreement_is_measured_against_the_expert_no
     """The signal that gives the bug away: the buffer's new labels are the learner's, the disagreement is not 0."""
     env = gym.make("InvertedPendulum-v5")
     _, history = imitation.run_dagger(env, pendulum_expert, _config(), seed=0, progress=False,
-                                      functions=lesson_06.planted_bug_functions())
+                                      functions=imitation.ImitationFunctions(
+                                          dagger_iteration=lesson_06.planted_dagger_iteration))
     _, healthy = imitation.run_dagger(env, pendulum_expert, _config(), seed=0, progress=False)
     assert history.iteration == healthy.iteration == [0, 1, 2]
     # iteration 0 is BC, which the bug does not touch
@@ -141,9 +187,3 @@ def test_with_the_planted_bug_the_disagreement_is_measured_against_the_expert_no
     assert history.expert_disagreement[0] == healthy.expert_disagreement[0]
     assert all(np.diff(history.dataset_size) >= 100)  # the buffer grows as DAgger's should
     assert all(d > 0 for d in history.expert_disagreement)
-
-
-def test_the_answers_name_the_planted_bug():
-    question = lesson_06.FIND_THE_BUG.questions[0]
-    assert "learner's own actions" in question.choices[question.answer]
-    assert len(question.choices) >= 3

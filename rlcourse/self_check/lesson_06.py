@@ -1,19 +1,21 @@
-"""Lesson 06's self-check (rollout budgets, the numpy trap, compounding error, a fair control) and its
-find-the-bug exercise.
+"""Lesson 06's self-check (rollout budgets, the numpy trap, compounding error, a fair control) and the planted
+code of its find-the-bug exercise (6.6).
 
-For teachers: the find-the-bug run trains with :func:`planted_bug_functions`, whose relabel step
-keeps the learner's own actions as the labels of the states it visited instead of asking the
-expert (see :func:`relabel_and_aggregate_as_acted`). The buffer grows as it should, but every
-pair added after behaviour cloning says "do what you did": the learner is trained towards itself.
-Its loss on the buffer falls as far as the healthy run's or further (its own actions are easy to
-fit), while the expert's disagreement with it on the states it reaches stays around behaviour
-cloning's level and the return does not climb: DAgger trained on its own mistakes.
+For teachers: :func:`planted_dagger_iteration` is the code the learner's notebook ships for exercise 6.6, one
+DAgger iteration written out, whose relabelling passes the learner (``policy.policy``) where the expert belongs.
+The buffer grows as it should, but every pair added after behaviour cloning says "do what you did": the learner
+is trained towards itself. Its loss on the buffer falls as far as the healthy run's or further (its own actions
+are the easiest labels there are), while the expert's disagreement with it on the states it reaches stays around
+behaviour cloning's level or above it, far above the healthy run's, and the return falls below behaviour cloning's:
+DAgger trained on its own mistakes. The lesson runs it through ``run_dagger(..., functions=...)`` and shows
+its stored full-budget curves (``results/06_curves_find_the_bug.json``) beside a healthy run's.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from rlcourse.algos import imitation
 from rlcourse.self_check import Question, Quiz
@@ -76,50 +78,27 @@ QUIZ = Quiz("Self-check: lesson 06", (
 ))
 
 
-def relabel_and_aggregate_as_acted(buffer: imitation.ReplayBuffer, trajectories: list[imitation.Trajectory],
-                                   expert, action_space: gym.spaces.Box) -> imitation.ReplayBuffer:
-    """The planted bug: the learner's visited states are added with the learner's own actions as labels.
+def planted_dagger_iteration(policy: imitation.MLPPolicy, optimizer: torch.optim.Optimizer,
+                             buffer: imitation.ReplayBuffer, env: gym.Env, expert, rng: np.random.Generator,
+                             config: imitation.ImitationConfig, functions: imitation.ImitationFunctions,
+                             roll_out: bool = True) -> imitation.IterationResult:
+    """Exercise 6.6 as the learner's notebook ships it: one DAgger iteration whose relabelling asks the learner.
 
-    It has :func:`imitation.relabel_and_aggregate`'s signature and grows the buffer by the same
-    states, but ``expert`` is never asked: each new label is the (clipped) action the learner took.
+    It has :func:`imitation.dagger_iteration`'s signature and does the same rollout, aggregation and
+    training, but the visited states are labelled by ``policy.policy`` instead of ``expert``: each
+    new label is the action the learner would take there (the one it took, before this iteration's
+    training), clipped.
     """
-    states = np.concatenate([t.observations for t in trajectories])
-    buffer.add(states, np.concatenate([t.actions for t in trajectories]))
-    return buffer
-
-
-def planted_bug_functions() -> imitation.ImitationFunctions:
-    """The reference BC and DAgger pieces with one of them broken, for the find-the-bug run (which: see the module)."""
-    return imitation.ImitationFunctions(relabel_and_aggregate=relabel_and_aggregate_as_acted)
-
-
-FIND_THE_BUG = Quiz("Find the bug: lesson 06", (
-    Question(
-        "The planted-bug run trained from the same expert data and seed as your run of section 7. Which bug gives "
-        "its curves?",
-        choices={
-            "a": "the aggregation replaces the buffer with the newest relabelled rollouts instead of adding to it",
-            "b": "the relabel step stores the learner's own actions for the states it visited, not the expert's",
-            "c": "`bc_update` compares predictions of shape (B, 1, A) with labels of shape (1, B, A): broadcasting "
-                 "pulls every prediction towards every label of the batch",
-            "d": "`bc_update` never calls `optimizer.zero_grad()`, so every step's gradient adds to all the "
-                 "earlier ones",
-        },
-        answer="b",
-        explanation="Iteration 0 is BC, and it matches your run: the same return, loss and disagreement, so the "
-                    "data, the sampling and the BC update are sound. (c) and (d) break the update, which BC "
-                    "uses too: (c) fits every prediction to the batch's mean action, a loss far above yours and a "
-                    "return far below the expert's from iteration 0 on; (d) sends the loss far above yours "
-                    "and the return near 0. The buffer grows by `DAGGER_STEPS` or more an "
-                    "iteration, so nothing is replaced: (a) would keep it flat at about `DAGGER_STEPS` pairs and "
-                    "forget the expert data. What is left is the labels: the loss on the buffer falls as yours "
-                    "does (or lower: the learner's own actions are the easiest targets there are), while the "
-                    "expert's disagreement on the learner's states stays around BC's level, several times above "
-                    "yours at every iteration, and the return does not climb: it stays around BC's level or below. Every new "
-                    "pair says \"do what you did\": DAgger trained on its own mistakes.",
-        hint="Reread section 8: in a healthy run the loss and the expert's disagreement both end small and "
-             "within a few times of each other. "
-             "Which signal goes its own way here, from which iteration on, and which piece of DAgger could keep "
-             "the loss low while the learner still disagrees with the expert?",
-    ),
-))
+    env_steps = 0
+    if roll_out:
+        seed = int(rng.integers(2**31))
+        visited = functions.collect_trajectories(env, policy.policy, config.dagger_steps, config.episode_length, seed)
+        states = np.concatenate([t.observations for t in visited])
+        labels = imitation.relabel(states, policy.policy, env.action_space)  # the planted bug: not the expert
+        buffer.add(states, labels)
+        env_steps = len(states)
+    loss = float("nan")
+    for _ in range(config.train_steps_per_iteration):
+        observations, actions = functions.sample(buffer, config.batch_size, rng)
+        loss = functions.bc_update(policy, optimizer, observations, actions)
+    return imitation.IterationResult(loss, env_steps)
