@@ -112,6 +112,12 @@ UPDATE_WRONG = {
     "approx_kl over all epochs": [('stats["approx_kl"] = kls', 'stats["approx_kl"] += kls')],
     "no early stop at target_kl": [("if config.target_kl is not None and np.mean(kls) > config.target_kl:\n            break", "")],
     "a torch shuffle instead of the generator's": [("order = generator.permutation(size)", "order = torch.randperm(size).numpy()")],
+    # issue 41: no case had a remainder, so an update that trains on the short last minibatch too passed
+    "the short last minibatch kept": [("for start in range(0, size - minibatch + 1, minibatch):",
+                                       "for start in range(0, size, minibatch):")],
+    "split into num_minibatches parts of unequal size": [(
+        f"for start in range(0, size - minibatch + 1, minibatch):\n{L}idx = torch.as_tensor(order[start:start + minibatch])",
+        f"for part in np.array_split(order, config.num_minibatches):\n{L}idx = torch.as_tensor(part)")],
 }
 
 

@@ -1,85 +1,149 @@
-"""Lesson 04's planted bug is what its find-the-bug exercise says: a (B, 1) against (B,) value loss."""
+"""Lesson 04's find-the-bug exercise (4.6): a GAE in CleanRL's loop whose episode mask comes from the next step.
+
+The learner's notebook ships the planted code; :func:`rlcourse.check_fix` must say "not done" for it, "passed" for
+the solution's fix and "failed" for realistic wrong fixes, and the planted function in the self-check module must
+behave as the shipped cell. The stored curves of the full run must hold both runs.
+"""
 
 from __future__ import annotations
 
-import torch
+import math
 
+import nbformat
+import numpy as np
+import pytest
+
+import rlcourse
 from rlcourse.algos import ppo
+from rlcourse.curves import stored_curves
+from rlcourse.paths import REPO_ROOT
 from rlcourse.self_check import lesson_04
 
-
-def _batch(size: int = 48, seed: int = 0):
-    generator = torch.Generator().manual_seed(seed)
-    new, old, returns = (torch.randn(size, generator=generator) for _ in range(3))
-    return new, old, 2.0 + 3.0 * returns  # targets with a mean and a scale of their own
+NAME = "04_ppo_navigation"
+EXERCISE, CHECK = "find-the-bug-02", "find-the-bug-03"
+SETUP = ("cell-01", "cell-15", "cell-16")  # the imports, exercise 4.2 and its cases (the check reuses gae_cases)
 
 
-def test_only_the_value_loss_is_planted():
-    functions = lesson_04.planted_bug_functions()
-    reference = ppo.PPOFunctions()
-    assert functions.advantages is reference.advantages
-    assert functions.policy_loss is reference.policy_loss
-    assert functions.value_loss is lesson_04.value_loss_on_a_column
-    assert functions.value_loss is not reference.value_loss
+def _sources(folder: str) -> dict[str, str]:
+    notebook = nbformat.read(REPO_ROOT / folder / f"{NAME}.ipynb", as_version=4)
+    return {cell.id: cell.source for cell in notebook.cells if cell.cell_type == "code"}
 
 
-def test_the_planted_loss_is_the_mean_over_every_pair():
-    new, old, returns = _batch()
-    pairs = new[:, None] - returns[None, :]  # (B, B): every V_i - R_j
-    assert pairs.shape == (48, 48)
-    planted = lesson_04.value_loss_on_a_column(new, old, returns, None)
-    assert planted.shape == ()  # a scalar, so nothing fails loudly
-    torch.testing.assert_close(planted, 0.5 * (pairs**2).mean())
-    assert not torch.isclose(planted, ppo.value_loss(new, old, returns, None))
-    # clipped as the reference clips, but against every target too
-    clipped = old[None, :] + torch.clamp(new[:, None] - old[None, :], -0.2, 0.2) - returns[None, :]
-    torch.testing.assert_close(lesson_04.value_loss_on_a_column(new, old, returns, 0.2),
-                               0.5 * torch.max(pairs**2, clipped**2).mean())
+@pytest.fixture(scope="module")
+def shipped():
+    return _sources("notebooks")
 
 
-def test_a_perfect_critic_is_not_a_minimum_but_the_batch_mean_is():
-    _, old, returns = _batch()
-    # The reference loss is 0 for V = R; the planted one is Var(R) there (the mean of (R_i - R_j)^2 / 2).
-    perfect = returns.clone()
-    assert ppo.value_loss(perfect, old, returns, None).item() == 0.0
-    torch.testing.assert_close(lesson_04.value_loss_on_a_column(perfect, old, returns, None),
-                               returns.var(unbiased=False))
-    # The gradient of the planted loss vanishes where every V is the targets' mean: that is what it teaches.
-    constant = torch.full_like(returns, returns.mean().item(), requires_grad=True)
-    lesson_04.value_loss_on_a_column(constant, old, returns, None).backward()
-    torch.testing.assert_close(constant.grad, torch.zeros_like(returns), atol=1e-6, rtol=0)
-    reference = torch.full_like(returns, returns.mean().item(), requires_grad=True)
-    ppo.value_loss(reference, old, returns, None).backward()
-    assert reference.grad.abs().max() > 0.01
+@pytest.fixture(scope="module")
+def solution():
+    return _sources("solutions")
 
 
-def test_minimising_the_planted_loss_leaves_explained_variance_near_zero():
-    """A critic trained on it regresses to the batch mean: what the curves of the lesson show."""
-    torch.manual_seed(0)
-    states = torch.randn(256, 4)
-    returns = states @ torch.tensor([1.0, -2.0, 0.5, 1.5]) + 0.1 * torch.randn(256)
-    explained = {}
-    for name, loss in (("reference", ppo.value_loss), ("planted", lesson_04.value_loss_on_a_column)):
-        torch.manual_seed(1)
-        critic = torch.nn.Linear(4, 1)
-        optimizer = torch.optim.Adam(critic.parameters(), lr=0.05)
-        for _ in range(300):
-            values = critic(states).squeeze(-1)
-            optimizer.zero_grad()
-            loss(values, values.detach(), returns, None).backward()
-            optimizer.step()
-        with torch.no_grad():
-            values = critic(states).squeeze(-1)
-        explained[name] = 1 - (returns - values).var().item() / returns.var().item()
-        if name == "planted":
-            torch.testing.assert_close(values.mean(), returns.mean(), atol=0.05, rtol=0)
-    assert explained["reference"] > 0.95
-    assert abs(explained["planted"]) < 0.05
+def _run(sources: dict[str, str], replacements: tuple[tuple[str, str], ...] = ()) -> dict:
+    """A namespace after the setup cells, the exercise cell (changed by ``replacements``) and the check cell.
+
+    The check prints its outcome and raises nowhere (``RLCOURSE_STRICT_CHECKS`` is unset by the callers)."""
+    namespace: dict = {"lesson_04": lesson_04}  # imported by the cell of the two runs, which this does not run
+    for cell_id in SETUP:
+        exec(compile(sources[cell_id], f"<{cell_id}>", "exec"), namespace)  # noqa: S102 (our own notebook)
+    source = sources[EXERCISE]
+    for old, new in replacements:
+        assert old in source, f"the exercise cell has no {old!r}: the notebook changed, update the test"
+        source = source.replace(old, new)
+    exec(compile(source, f"<{EXERCISE}>", "exec"), namespace)  # noqa: S102
+    exec(compile(sources[CHECK], f"<{CHECK}>", "exec"), namespace)  # noqa: S102
+    return namespace
 
 
-def test_the_find_the_bug_answer_names_the_broadcast():
-    question = lesson_04.FIND_THE_BUG.questions[0]
-    assert len(lesson_04.FIND_THE_BUG.questions) == 1
-    assert 3 <= len(question.choices) <= 4
-    assert "(B, 1)" in question.choices[question.answer]
-    assert 3 <= len(lesson_04.QUIZ.questions) <= 5
+def _status(namespace: dict) -> str:
+    return rlcourse.check_fix(namespace["advantages_cleanrl_style"], namespace["bug_cases"],
+                              planted=lesson_04.planted_advantages_cleanrl_style).status
+
+
+@pytest.fixture(autouse=True)
+def _checks_only_print(monkeypatch):
+    monkeypatch.delenv("RLCOURSE_STRICT_CHECKS", raising=False)
+
+
+def test_the_learners_notebook_ships_the_planted_lines_and_no_marker(shipped, solution):
+    assert "terminated[t + 1]" in shipped[EXERCISE] and "truncated[t + 1]" in shipped[EXERCISE]
+    assert "BUG" not in shipped[EXERCISE] and "FIX" not in shipped[EXERCISE]
+    assert "# BEGIN FIX" in solution[EXERCISE] and "# BUG: next_not_terminal = 1.0 - terminated[t + 1]" in solution[EXERCISE]
+
+
+def test_the_planted_function_behaves_as_the_shipped_cell(shipped):
+    namespace = _run(shipped)
+    learner = namespace["advantages_cleanrl_style"].learner_function
+    cases = namespace["bug_cases"]
+    assert rlcourse.exercises.check_against_reference(learner, lesson_04.planted_advantages_cleanrl_style,
+                                                      cases).passed
+    # and the cases tell it from the reference
+    assert not rlcourse.exercises.check_against_reference(lesson_04.planted_advantages_cleanrl_style,
+                                                          ppo.generalized_advantage_estimates, cases).passed
+
+
+def test_the_shipped_code_is_not_done_and_the_solution_passes(shipped, solution):
+    assert _status(_run(shipped)) == "not done"
+    assert _status(_run(solution)) == "passed"
+
+
+WRONG_FIXES = {  # edits of the shipped code a learner could make
+    "only the terminated flag moved": [("1.0 - terminated[t + 1]", "1.0 - terminated[t]")],
+    "only the truncated flag moved": [("(1.0 - truncated[t + 1])", "(1.0 - truncated[t])")],
+    "the flags of the step before": [("terminated[t + 1]", "terminated[t - 1]"), ("truncated[t + 1]", "truncated[t - 1]")],
+    "a time limit treated as a death": [
+        ("next_not_terminal = 1.0 - terminated[t + 1]", "next_not_terminal = 1.0 - np.maximum(terminated[t], truncated[t])"),
+        ("(1.0 - truncated[t + 1])", "(1.0 - truncated[t])")],
+    "the recursion runs on past a death": [("next_not_terminal = 1.0 - terminated[t + 1]", "next_not_terminal = 1.0 - terminated[t]"),
+                                           ("next_not_terminal * (1.0 - truncated[t + 1])", "(1.0 - truncated[t])")],
+    "the wrong line: the rollout's last step never ends": [(
+        "next_not_terminal = 1.0 - terminated[t]\n            next_continues = next_not_terminal * (1.0 - truncated[t])",
+        "next_not_terminal = 1.0\n            next_continues = 1.0")],
+}
+
+
+@pytest.mark.parametrize("wrong", WRONG_FIXES, ids=list(WRONG_FIXES))
+def test_a_wrong_fix_fails(shipped, wrong):
+    assert _status(_run(shipped, WRONG_FIXES[wrong])) == "failed"
+
+
+def test_what_the_bug_does_to_one_episode_end():
+    """One env, an episode that ends (terminated) at step 2 of 4, lambda = 0 so each advantage is its delta."""
+    rewards = np.array([[0.1], [0.2], [-5.0], [0.3]])
+    values = np.array([[1.0], [2.0], [3.0], [4.0]])
+    terminated = np.array([[0], [0], [1], [0]], bool)
+    args = dict(rewards=rewards, values=values, terminated=terminated, truncated=np.zeros_like(terminated),
+                last_value=np.array([5.0]), gamma=0.5, lam=0.0)
+    right = ppo.generalized_advantage_estimates(**args)[:, 0]
+    planted = lesson_04.planted_advantages_cleanrl_style(**args)[:, 0]
+    np.testing.assert_allclose(right, [0.1 + 0.5 * 2 - 1, 0.2 + 0.5 * 3 - 2, -5.0 - 3, 0.3 + 0.5 * 5 - 4])
+    # the step before the end is cut off as if the episode ended there: V(s_2) does not reach it
+    assert planted[1] == pytest.approx(0.2 - 2)
+    # the last step bootstraps from the next episode's first state, V(s_3) = 4
+    assert planted[2] == pytest.approx(-5.0 + 0.5 * 4 - 3)
+    assert planted[0] == pytest.approx(right[0]) and planted[3] == pytest.approx(right[3])
+
+
+def test_only_the_advantages_are_planted():
+    mine = ppo.PPOFunctions(policy_loss=lambda *args: None)
+    functions = lesson_04.planted_bug_functions(mine)
+    assert functions.advantages is lesson_04.planted_advantages_cleanrl_style
+    assert functions.policy_loss is mine.policy_loss and functions.update is mine.update
+    assert lesson_04.planted_bug_functions().value_loss is ppo.value_loss
+
+
+def test_the_stored_curves_hold_both_runs_and_show_the_bug():
+    runs = stored_curves("04", "find_the_bug")
+    assert runs is not None, "results/04_curves_find_the_bug.json is missing: make it with a full run of lesson 04"
+    assert set(runs) == {"healthy", "with the bug"}
+    for label, run in runs.items():
+        assert {"env_steps", "success_rate", "collision_rate", "explained_variance"} <= set(run), label
+        assert len({len(values) for values in run.values()}) == 1, label
+        assert 50 <= len(run["env_steps"]) <= 500, label  # one row per update, a few hundred at most
+    assert runs["healthy"]["env_steps"] == runs["with the bug"]["env_steps"]  # the same env-step budget
+
+    def late(label: str, field: str) -> float:
+        values = [v for v in runs[label][field][-len(runs[label][field]) // 4:] if not math.isnan(v)]
+        return float(np.mean(values))
+
+    assert late("healthy", "success_rate") > late("with the bug", "success_rate")

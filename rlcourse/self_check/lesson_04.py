@@ -1,17 +1,19 @@
-"""Lesson 04's self-check (GAE, the clipped surrogate, the value loss, PPO's training signals) and its
-find-the-bug exercise.
+"""Lesson 04's self-check (GAE, the clipped surrogate, the value loss, PPO's training signals) and the planted
+GAE of its find-the-bug exercise (4.6).
 
-For teachers: the find-the-bug run trains with :func:`planted_bug_functions`, whose value loss
-receives the critic's values as a (B, 1) column against (B,) targets (see
-:func:`value_loss_on_a_column`). Broadcasting turns ``V - R`` into a (B, B) matrix of every
-``V_i - R_j``, so the critic is pulled towards the batch mean of the targets and never learns
-which states are better: explained variance stays near 0 and the value loss stays near half the
-targets' variance. The policy side is untouched.
+For teachers: the find-the-bug run trains with :func:`planted_bug_functions`, whose advantages come from
+:func:`planted_advantages_cleanrl_style`, GAE in CleanRL's loop with each step masked by the *next* step's
+episode-end flags (CleanRL's ``dones[t + 1]``, where this course's ``terminated[t]`` already means "step t
+ended"). An episode's last step then bootstraps from the next episode's first state, and the step before it is
+cut off, so the goal's bonus and the collision's penalty never reach the steps that led to them. The learner's
+notebook ships the same code (the cell of exercise 4.6) and fixes it; ``rlcourse.check_fix`` checks the fix.
 """
 
 from __future__ import annotations
 
-import torch
+import dataclasses
+
+import numpy as np
 
 from rlcourse.algos import ppo
 from rlcourse.self_check import Question, Quiz
@@ -95,49 +97,42 @@ QUIZ = Quiz("Self-check: lesson 04", (
 ))
 
 
-def value_loss_on_a_column(new_values: torch.Tensor, old_values: torch.Tensor, returns: torch.Tensor,
-                           clip_coef: float | None = 0.2) -> torch.Tensor:
-    """The planted bug: the reference value loss, with V as a (B, 1) column against (B,) targets.
+def planted_advantages_cleanrl_style(rewards: np.ndarray, values: np.ndarray, terminated: np.ndarray,
+                                     truncated: np.ndarray, last_value: np.ndarray, gamma: float = 0.99,
+                                     lam: float = 0.95) -> np.ndarray:
+    """The planted bug: GAE in CleanRL's loop, with the episode-end flags of the *next* step inside the rollout.
 
-    As if the critic's raw (B, 1) output had been passed without its ``squeeze(-1)``. Broadcasting
-    makes ``new_values - returns`` a (B, B) matrix of every ``V_i - R_j`` (and the clipped term the
-    same), so the loss is 0.5 * mean over all pairs: it is smallest when every ``V_i`` is the mean
-    of the batch's targets. The critic learns a constant, explained variance stays near 0, and the
-    advantages keep all the noise a baseline should have removed. No error is raised: the mean of
-    a (B, B) matrix is a scalar too.
+    CleanRL stores ``dones[t]``, "observation t starts a new episode", and masks step t with ``dones[t + 1]``;
+    this course's ``terminated[t]`` already says "step t ended its episode". Copied as ``terminated[t + 1]``,
+    the mask lags one step behind the episode: an episode's last step bootstraps from ``values[t + 1]``, the
+    next episode's first state, and its advantage runs on into that episode's, while the step before it is cut
+    off as if the episode had ended there, so a collision's penalty and the goal's bonus reach only the one step
+    that earned them, never the steps that led to them. The rollout's last step (the ``if`` branch) is right.
+    Nothing fails: every index is in range, every shape as it should be.
 
-    Args, returns: as :func:`rlcourse.algos.ppo.value_loss`.
+    Behaves as the cell the learner's notebook ships (exercise 4.6, ``advantages_cleanrl_style``); the
+    reference is :func:`rlcourse.algos.ppo.generalized_advantage_estimates`. Args, returns: as the reference.
     """
-    return ppo.value_loss(new_values.unsqueeze(-1), old_values, returns, clip_coef)
+    rewards = np.asarray(rewards, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    terminated, truncated = np.asarray(terminated, dtype=np.float64), np.asarray(truncated, dtype=np.float64)
+    advantages = np.zeros_like(rewards)
+    last_advantage = np.zeros_like(rewards[0])
+    for t in reversed(range(len(rewards))):
+        if t == len(rewards) - 1:
+            next_value = np.asarray(last_value, dtype=np.float64)
+            next_not_terminal = 1.0 - terminated[t]
+            next_continues = next_not_terminal * (1.0 - truncated[t])
+        else:
+            next_value = values[t + 1]
+            next_not_terminal = 1.0 - terminated[t + 1]
+            next_continues = next_not_terminal * (1.0 - truncated[t + 1])
+        delta = rewards[t] + gamma * next_not_terminal * next_value - values[t]
+        last_advantage = delta + gamma * lam * next_continues * last_advantage
+        advantages[t] = last_advantage
+    return advantages
 
 
-def planted_bug_functions() -> ppo.PPOFunctions:
-    """The find-the-bug run's PPO pieces: the reference GAE and surrogate, the planted value loss."""
-    return ppo.PPOFunctions(value_loss=value_loss_on_a_column)
-
-
-FIND_THE_BUG = Quiz("Find the bug: lesson 04", (
-    Question(
-        "The run above trained with one bug planted in its PPO. Which one? Read its signals against your run's.",
-        choices={
-            "a": "the clip range far too wide (`clip_coef=10`): the ratios are never clipped",
-            "b": "the learning rate 100 times too high",
-            "c": "the value loss compares the critic's (B, 1) output with the (B,) targets, so every V is pulled "
-                 "towards the batch mean",
-            "d": "an entropy bonus of 0.05 added with the wrong sign: it rewards a narrower policy",
-        },
-        answer="c",
-        explanation="The critic is what failed: explained variance stays near 0 (a critic that predicts the "
-                    "batch mean explains none of the targets' spread) and the value loss stays above yours, while "
-                    "the policy's signals look like a healthy run's: `approx_kl` and `clip_fraction` in the same "
-                    "range, the entropy falling about as slowly, the learning rate on its band. Each of the other bugs "
-                    "would show on the policy's side, with a healthy critic: (a) a clip fraction near 0 while the "
-                    "KL runs far above yours; (b) the learning-rate curve a hundred times above "
-                    "its band, the KL far above its own, most samples clipped, and success collapsing; (d) the entropy "
-                    "falling much faster than yours. Success still rises, but levels off below "
-                    "yours: advantages without a working baseline are noisy, not useless, because the progress "
-                    "reward is dense.",
-        hint="Section 6: which signal says how well the critic predicts the returns, and which ones say how far "
-             "the policy moved? Find the signals that differ from your run's.",
-    ),
-))
+def planted_bug_functions(functions: ppo.PPOFunctions | None = None) -> ppo.PPOFunctions:
+    """The find-the-bug run's PPO pieces: ``functions`` (the reference's by default) with the planted GAE."""
+    return dataclasses.replace(functions or ppo.PPOFunctions(), advantages=planted_advantages_cleanrl_style)
