@@ -4,8 +4,11 @@ Each wrong answer is the solution notebook's exercise cell with a line or a few 
 notebook's own check cell (tests/lesson_checks.py runs both).
 """
 
+import nbformat
 import pytest
 from lesson_checks import LessonCells, every  # tests/ is on the path under pytest
+
+from rlcourse.paths import REPO_ROOT
 
 EXERCISES = {  # exercise cell: its check cell
     "preprocess": ("cell-10", "cell-11"),
@@ -216,3 +219,74 @@ def test_each_check_passes_correct_variants(lesson, exercise, right):
 def test_every_exercise_has_at_least_four_wrong_answers():
     assert set(WRONG) == set(RIGHT) == set(EXERCISES)
     assert all(len(answers) >= 4 for answers in WRONG.values())
+
+
+# ---- exercise 1.7, find the bug: the update with the advantage's sign planted the wrong way round ----------------
+SHIPPED_ADVANTAGE = "raw_advantages = (values.detach() - batch.reward_to_go).numpy()"
+FIXED_ADVANTAGE = "raw_advantages = (batch.reward_to_go - values.detach()).numpy()"
+FIX_WRONG = {  # edits of the shipped code (the learner's notebook's cell) that must be "failed"
+    "the entropy bonus's sign flipped instead": [("loss - config.entropy_coef", "loss + config.entropy_coef")],
+    "the baseline's loss subtracted instead": [("loss + config.value_coef", "loss - config.value_coef")],
+    "fixed, and the plain branch flipped too": [(SHIPPED_ADVANTAGE, FIXED_ADVANTAGE),
+                                                ("raw_advantages = batch.reward_to_go.numpy()",
+                                                 "raw_advantages = -batch.reward_to_go.numpy()")],
+    "fixed, and the policy's loss flipped too": [
+        (SHIPPED_ADVANTAGE, FIXED_ADVANTAGE),
+        ("loss = functions.policy_gradient_loss(", "loss = -functions.policy_gradient_loss(")],
+    # Right with a baseline (the normalisation keeps a sign), wrong without one: plain REINFORCE would learn to lose.
+    "the sign undone in the policy's loss instead": [
+        ("loss = functions.policy_gradient_loss(", "loss = -functions.policy_gradient_loss(")],
+    "the baseline dropped instead": [(SHIPPED_ADVANTAGE, "raw_advantages = batch.reward_to_go.numpy()")],
+    "fixed without the detach: numpy() of a tensor that needs its gradient": [
+        (SHIPPED_ADVANTAGE, "raw_advantages = (batch.reward_to_go - values).numpy()")],
+}
+FIX_RIGHT = {
+    "the advantage in torch, detached at the end": [
+        (SHIPPED_ADVANTAGE, "raw_advantages = (batch.reward_to_go - values).detach().numpy()")],
+    "the planted difference negated": [(SHIPPED_ADVANTAGE, "raw_advantages = -(values.detach() - batch.reward_to_go).numpy()")],
+}
+
+
+def shipped_cell_source(cell_id: str) -> str:
+    """A code cell of the learner's notebook (notebooks/, generated: the planted lines as plain code)."""
+    notebook = nbformat.read(REPO_ROOT / "notebooks" / "01_policy_gradient_pong.ipynb", as_version=4)
+    return next(cell.source for cell in notebook.cells if cell.get("id") == cell_id)
+
+
+def fix_status(lesson, source: str, replacements=()) -> str:
+    """Run ``source`` (exercise 1.7's cell, changed by ``replacements``) and the notebook's check_fix cell: its status."""
+    namespace = dict(lesson.namespace)
+    lesson.run("lesson01-update", namespace)
+    lesson.run("lesson01-update-check", namespace)  # defines update_check_case, the cases' maker
+    exec("from rlcourse.self_check import lesson_01", namespace)  # noqa: S102
+    for old, new in replacements:
+        assert old in source, f"the find-the-bug cell has no {old!r}: the notebook changed, update the test"
+        source = source.replace(old, new)
+    exec(compile(source, "<lesson01-find-the-bug>", "exec"), namespace)  # noqa: S102 (our own notebook)
+    check = lesson.sources["lesson01-find-the-bug-check"].strip().rstrip(";")
+    return eval(compile(check, "<lesson01-find-the-bug-check>", "eval"), namespace).status  # noqa: S307
+
+
+@pytest.fixture
+def lenient(monkeypatch):
+    monkeypatch.delenv("RLCOURSE_STRICT_CHECKS", raising=False)  # a failed check returns its status, not raises
+
+
+def test_the_find_the_bug_check_says_not_done_for_the_shipped_code(lesson, lenient):
+    source = shipped_cell_source("lesson01-find-the-bug")
+    assert SHIPPED_ADVANTAGE in source and FIXED_ADVANTAGE not in source
+    assert fix_status(lesson, source) == "not done"
+
+
+def test_the_find_the_bug_check_passes_the_solutions_fix(lesson, lenient):
+    assert fix_status(lesson, lesson.sources["lesson01-find-the-bug"]) == "passed"
+
+
+@pytest.mark.parametrize("wrong", FIX_WRONG)
+def test_the_find_the_bug_check_fails_realistic_wrong_fixes(lesson, lenient, wrong):
+    assert fix_status(lesson, shipped_cell_source("lesson01-find-the-bug"), FIX_WRONG[wrong]) == "failed"
+
+
+@pytest.mark.parametrize("right", FIX_RIGHT)
+def test_the_find_the_bug_check_passes_other_correct_fixes(lesson, lenient, right):
+    assert fix_status(lesson, shipped_cell_source("lesson01-find-the-bug"), FIX_RIGHT[right]) == "passed"

@@ -2,21 +2,22 @@
 
 ``QUIZ``: five questions on the lesson's ideas (the reward-to-go's restart, the policy's
 starting entropy, the baseline, sampling versus predicting, what the loss's value says).
-``FIND_THE_BUG``: one question on a run of ``pg.train`` with a planted bug, passed as
-``functions=planted_bug_functions()``.
+``FIND_THE_BUG``: one question on what the curves of the run with the planted bug show, the step
+before the code. :func:`planted_update_policy`: the update of that run, with its planted bug, as the
+learner's notebook shows it (exercise 1.7, checked with ``rlcourse.check_fix``).
 
-For teachers: the planted bug is a (B, 1) against (B,) broadcast in the policy-gradient loss.
-Without its ``squeeze(1)`` the log-probabilities stay a (B, 1) column, the product with the
-(B,) advantages is a (B, B) matrix, and its mean is ``mean(log pi) * mean(advantages)``:
-zero, as the advantages are normalised to zero mean. The policy gets no gradient, so its
-entropy stays at ln 2 = 0.693 and the points won at the random player's level, while a healthy
-run's entropy falls and its points won rise over the same env steps. The value head, trained
-by its own term, still learns.
+For teachers: the planted bug is the advantage's sign. The update forms the raw advantages as
+``V(s) - reward_to_go`` instead of ``reward_to_go - V(s)``, so after the normalisation every
+advantage has its sign flipped and the policy's step climbs the gradient of losing: the share
+of points won falls from the random player's level towards zero, and the entropy falls (the
+policy grows sure of the moves that lose). Nothing raises: the shapes, the value head's own loss
+(which still learns V) and the advantages' spread are what a healthy update gives.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 from rlcourse.algos import policy_gradient as pg
 from rlcourse.self_check import Question, Quiz
@@ -103,49 +104,50 @@ QUIZ = Quiz("Lesson 01 self-check", (
 
 FIND_THE_BUG = Quiz("Lesson 01: find the bug", (
     Question(
-        text=("The run above used `pg.train` with one piece changed. Compare its curves with your healthy run's "
-              "over the same env steps. Which bug is it?"),
+        text=("Before you read the code: over the same env steps, what do the curves of the run with the bug show "
+              "against the healthy run's?"),
         answer="b",
         choices={
-            "a": "The policy-gradient loss has its sign flipped: $+\\frac1B \\sum_t \\log \\pi(a_t \\mid s_t) A_t$.",
-            "b": ("In `policy_gradient_loss` the log-probabilities stay a (B, 1) column (the `squeeze(1)` is "
-                  "missing) and are multiplied by the (B,) advantages."),
-            "c": ("The reward-to-go does not restart at a point: it discounts across the whole game, as PARL's "
-                  "`calc_reward_to_go`."),
-            "d": "The value head is not trained (`value_coef=0`): the baseline $V(s)$ stays what it was at the start.",
+            "a": ("The entropy stays a flat line at $\\ln 2$ and the points won at the random level: the policy "
+                  "gets no gradient at all."),
+            "b": ("The share of points won falls below the random player's level while the entropy falls: the policy "
+                  "learns, but it learns to lose."),
+            "c": ("The policy learns as the healthy one does, but the advantages' spread does not fall: the baseline "
+                  "does not learn."),
+            "d": "Nothing tells them apart: the two runs' curves differ only by their noise.",
         },
-        explanation=("`(B, 1) * (B,)` broadcasts to a (B, B) matrix of every log-probability times every advantage; "
-                     "its mean is $\\overline{\\log \\pi} \\cdot \\bar A$, and the normalised advantages have "
-                     "mean 0. So the policy gets no gradient: it stays uniform, its entropy a flat line at "
-                     "$\\ln 2 = 0.693$, and the points won and the return stay at the random player's level, "
-                     "while the healthy run's entropy falls and its points won rise over the same steps (the "
-                     "value head still learns from its own term, so the loss is not 0). A flipped sign (a) changes "
-                     "the policy fast, towards losing moves: its entropy falls at least as fast as the healthy "
-                     "run's while the points won stay at the bottom. Without the restart (c) each move is still "
-                     "credited mostly with its own point (the next point's reward reaches back discounted by "
-                     "$0.95^{30} \\approx 0.2$ or less when points last 30 steps or more): the policy learns, and "
-                     "the curves would look much like the healthy run's. An untrained "
-                     "baseline (d) still gives an unbiased policy gradient, only a noisier one: the entropy would "
-                     "fall and the points won rise, more slowly."),
-        hint=("Reread section 8, 'Reading the training signals': which signal shows whether the policy changed at "
-              "all? Then ask, for each candidate, whether the policy would still get a gradient."),
+        explanation=("The entropy falls, so the policy gets a gradient and follows it; the points won fall below what "
+                     "moving at random wins, so that gradient points away from winning. A step that makes the "
+                     "policy worse at every update, with a loss, an entropy and an advantages' spread of healthy "
+                     "sizes, is a sign gone wrong in what the policy climbs: now find the line in the update below."),
+        hint=("Reread section 8: what does the share of points won mean when it ends below the random level, and "
+              "what does a falling entropy say about whether the policy gets a gradient?"),
     ),
 ))
 
 
-def _policy_gradient_loss(logits: torch.Tensor, actions: torch.Tensor, advantages: torch.Tensor) -> torch.Tensor:
-    """The planted bug (for teachers): the reference loss without the ``squeeze(1)``.
+def planted_update_policy(policy: pg.PolicyNetwork, optimizer: torch.optim.Optimizer, batch: pg.Batch,
+                          config: pg.TrainConfig, functions: pg.PGFunctions | None = None) -> dict[str, float]:
+    """The update of the find-the-bug run (for teachers): :func:`pg.update_policy` with the advantage's sign flipped.
 
-    The log-probabilities stay a (B, 1) column, and ``(B, 1) * (B,)`` broadcasts to a (B, B)
-    matrix of every log-probability times every advantage. Its mean is
-    ``mean(log pi) * mean(advantages)``, and the advantages are normalised to zero mean: the
-    policy gets (up to rounding) no gradient, while the value head still learns.
+    The raw advantages are ``V(s) - reward_to_go``: how much *worse* than expected the outcome was. Normalising keeps
+    the flipped sign, so the policy's step makes the moves that led to lost points more likely. Everything else (the
+    value head's loss, the entropy bonus, the statistics, whose advantages' spread is the same either way) is the
+    reference's, so the run trains without an error.
     """
-    log_probs = torch.log_softmax(logits, dim=-1).gather(1, actions.unsqueeze(1))  # (B, 1): squeeze(1) is missing
-    return -(log_probs * advantages.detach()).mean()
-
-
-def planted_bug_functions() -> pg.PGFunctions:
-    """The pieces of the find-the-bug run: the reference's, except the policy-gradient loss, whose
-    log-probabilities broadcast against the advantages (see :func:`_policy_gradient_loss`)."""
-    return pg.PGFunctions(policy_gradient_loss=_policy_gradient_loss)
+    functions = functions if functions is not None else pg.PGFunctions()
+    logits, values = policy.forward_sparse(batch.indices, batch.offsets, batch.signs)
+    if values is None:
+        raw_advantages = batch.reward_to_go.numpy()
+    else:
+        raw_advantages = (values.detach() - batch.reward_to_go).numpy()  # the planted bug: the sign flipped
+    advantages = torch.from_numpy(functions.normalize(raw_advantages))
+    loss = functions.policy_gradient_loss(logits, batch.actions, advantages)
+    if values is not None:
+        loss = loss + config.value_coef * F.mse_loss(values, batch.reward_to_go)
+    if config.entropy_coef:
+        loss = loss - config.entropy_coef * pg.mean_entropy(logits)
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+    return pg.update_statistics(loss, logits, raw_advantages)
