@@ -169,6 +169,15 @@ def target_where(rewards, next_q, terminated, gamma):  # correct in value and in
     return torch.where(terminated > 0.5, rewards, rewards + gamma * next_q)
 
 
+def target_detached(rewards, next_q, terminated, gamma):  # correct: the target is a constant of the regression
+    return rewards + gamma * (1.0 - terminated) * next_q.detach()
+
+
+def target_under_no_grad(rewards, next_q, terminated, gamma):  # correct, as lesson 02's targets are computed
+    with torch.no_grad():
+        return rewards + gamma * (1.0 - terminated) * next_q
+
+
 # ---- 2.4 critic_loss ------------------------------------------------------------------------
 def loss_item(q_values, targets):
     return torch.tensor(((q_values - targets) ** 2).mean().item())
@@ -295,6 +304,11 @@ def double_q_torch_min(rewards, next_q1, next_q2, terminated, gamma):  # correct
     return rewards + gamma * (1 - terminated) * torch.min(next_q1, next_q2)
 
 
+def double_q_under_no_grad(rewards, next_q1, next_q2, terminated, gamma):  # correct: a target is a constant
+    with torch.no_grad():
+        return rewards + gamma * (1 - terminated) * torch.minimum(next_q1, next_q2)
+
+
 WRONG = {
     "3.1": [map_no_clip, map_no_half, map_from_zero, map_clip_only, map_middle_full_range],
     "3.2": [sample_from_capacity, sample_first_rows, sample_plain_tuple, sample_float64, sample_without_replacement,
@@ -309,11 +323,11 @@ WRONG = {
 CORRECT = {
     "3.1": [map_clip_last_only, map_interpolated],
     "3.2": [sample_by_keyword, sample_with_the_memorys_method],
-    "3.3": [target_reordered],
+    "3.3": [target_reordered, target_detached, target_under_no_grad],
     "3.4": [loss_mse_swapped, loss_pow, loss_detached_targets],
     "3.5": [actor_times_minus_one],
     "3.6": [soft_lerp, soft_copy],
-    "3.8": [double_q_torch_min],
+    "3.8": [double_q_torch_min, double_q_under_no_grad],
 }
 # Correct answers that are the same function of the rewards and the values but not of the `terminated` mask
 # (torch.where gives the mask no gradient; a min of the two targets splits it at the terminal rows' tie): the

@@ -1,104 +1,193 @@
-"""Lesson 03's planted bug is the one its docstring names, and the history's critic diagnostics hold what they say."""
+"""Lesson 03's find-the-bug exercise (3.10) and the history's critic diagnostics.
+
+The planted function behaves as the learner's shipped cell, ``check_fix`` tells the shipped code (not done), the fix
+(passed) and realistic wrong fixes (failed) apart, and the stored curves hold both runs; then the diagnostics the
+signals section reads are what their docstrings say.
+"""
 
 from __future__ import annotations
 
 import dataclasses
-import warnings
+import functools
+import inspect
+import json
 
 import gymnasium as gym
+import nbformat
 import numpy as np
 import pytest
 import torch
 
+import rlcourse
 from rlcourse.algos import ddpg
+from rlcourse.curves import stored_curves
 from rlcourse.envs.quadrotor_hover import QuadrotorHoverEnv
+from rlcourse.exercises import check_against_reference
+from rlcourse.paths import REPO_ROOT
 from rlcourse.self_check import lesson_03
 
-
-def actor_and_critic(seed: int = 0):
-    torch.manual_seed(seed)
-    actor = ddpg.Actor(18, -np.ones(4), np.ones(4), hidden_sizes=(16, 16))
-    critic = ddpg.Critic(18, 4, hidden_sizes=(16, 16))
-    observations = torch.randn(32, 18, generator=torch.Generator().manual_seed(seed + 1))
-    return actor, critic, observations
-
-
-def gradients(loss_fn, actor, critic, observations):
-    """The loss and the gradients it gives the actor's and the critic's weights."""
-    loss = loss_fn(actor, critic, observations)
-    actor_grads = torch.autograd.grad(loss, list(actor.parameters()), retain_graph=True)
-    critic_grads = torch.autograd.grad(loss, list(critic.parameters()))
-    return loss, actor_grads, critic_grads
+NOTEBOOK = "03_ddpg_hover.ipynb"
+FUNCTION_CELL, CHECK_CELL = "lesson03-find-the-bug-1", "lesson03-find-the-bug-2"
+CASE_CELLS = ["lesson03-ddpg-update-2", "lesson03-td3-update-2"]  # update_check_case and the configurations
+PLANTED_LINE = "for parameter, target_parameter in zip(target.parameters(), network.parameters()):"
+FIXED_LINE = "for parameter, target_parameter in zip(network.parameters(), target.parameters()):"
+AVERAGE_LINE = "target_parameter.copy_(config.tau * parameter + (1.0 - config.tau) * target_parameter)"
 
 
-@pytest.mark.parametrize("seed", [0, 3])
-def test_the_planted_actor_loss_is_the_reference_negated_in_value_and_gradient(seed):
-    actor, critic, observations = actor_and_critic(seed)
-    planted, planted_actor, planted_critic = gradients(lesson_03._actor_loss, actor, critic, observations)
-    reference, reference_actor, reference_critic = gradients(ddpg.actor_loss, actor, critic, observations)
-    assert planted.shape == reference.shape == ()
-    torch.testing.assert_close(planted, -reference)
-    assert abs(reference.item()) > 1e-4  # not a zero that hides the sign
-    for mine, theirs in zip(planted_actor, reference_actor, strict=True):
-        torch.testing.assert_close(mine, -theirs)
-    assert any(g.abs().max() > 0 for g in reference_actor)  # the actor's weights do get a gradient
-    # as with the reference, the chain rule passes through the critic, so its weights' .grad is filled too (negated
-    # here); only the actor's optimizer steps on this loss, and the critic's zeroes its .grad before its own step
-    for mine, theirs in zip(planted_critic, reference_critic, strict=True):
-        torch.testing.assert_close(mine, -theirs)
+def cells(folder: str) -> dict[str, str]:
+    return {cell.get("id"): cell.source for cell in nbformat.read(REPO_ROOT / folder / NOTEBOOK, as_version=4).cells}
 
 
-@pytest.mark.parametrize("seed", [0, 3])
-def test_an_actor_step_on_the_planted_loss_lowers_q_and_leaves_the_critic_alone(seed):
-    actor, critic, observations = actor_and_critic(seed)
-    critic_before = [parameter.detach().clone() for parameter in critic.parameters()]
-    with torch.no_grad():
-        q_before = critic(observations, actor(observations)).mean().item()
-    optimizer = torch.optim.SGD(actor.parameters(), lr=1e-2)
-    optimizer.zero_grad()
-    lesson_03._actor_loss(actor, critic, observations).backward()
-    optimizer.step()
-    with torch.no_grad():
-        q_after = critic(observations, actor(observations)).mean().item()
-    assert q_after < q_before  # the reference's step raises Q; the planted one lowers it
-    for before, after in zip(critic_before, critic.parameters(), strict=True):
-        torch.testing.assert_close(after.detach(), before)
+def function_from(source: str):
+    """The exercise ``td3_learning_step`` that the cell ``source`` defines (the decorated function)."""
+    namespace = {"rlcourse": rlcourse, "ddpg": ddpg, "torch": torch, "np": np}
+    exec(compile(source, f"{NOTEBOOK}:{FUNCTION_CELL}", "exec"), namespace)  # noqa: S102 (our own notebook)
+    return namespace["td3_learning_step"]
 
 
-def test_the_planted_functions_change_only_the_actor_loss_and_warn_about_nothing():
-    base = ddpg.DDPGFunctions(critic_loss=lambda q_values, targets: ddpg.critic_loss(q_values, targets))
-    planted = lesson_03.planted_bug_functions(base)
-    changed = {f.name for f in dataclasses.fields(planted) if getattr(planted, f.name) is not getattr(base, f.name)}
-    assert changed == {"actor_loss"}
-    assert planted.actor_loss is lesson_03._actor_loss
-    own_update = dataclasses.replace(base, update=lambda *args: {"critic_loss": 0.0, "q": 0.0})  # a learner's update
-    planted_over_own = lesson_03.planted_bug_functions(own_update)
-    assert planted_over_own.update is ddpg.update and planted_over_own.critic_loss is base.critic_loss  # the planted loss runs in the reference update
-    references = lesson_03.planted_bug_functions()  # None: the references, but for the planted actor loss
-    for f in dataclasses.fields(references):
-        if f.name != "actor_loss":
-            assert getattr(references, f.name) is getattr(ddpg.DDPGFunctions(), f.name), f.name
-    assert "sign" not in lesson_03._actor_loss.__name__ and "flip" not in lesson_03._actor_loss.__name__
-
-    torch.manual_seed(0)
-    agent = ddpg.Agent(18, -np.ones(4, dtype=np.float32), np.ones(4, dtype=np.float32), (16, 16), num_critics=1)
-    optimizers = [torch.optim.Adam(agent.actor.parameters()), torch.optim.Adam(agent.critics.parameters())]
-    rng = np.random.default_rng(0)
-    batch = ddpg.Batch(rng.normal(size=(32, 18)).astype(np.float32), rng.uniform(-1, 1, (32, 4)).astype(np.float32),
-                       rng.normal(size=32).astype(np.float32), rng.normal(size=(32, 18)).astype(np.float32),
-                       (rng.random(32) < 0.2).astype(np.float32))
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        stats = planted.update_step()(agent, *optimizers, batch, ddpg.DDPGConfig.plain(), 1, None)
-    assert np.isfinite(stats["critic_loss"]) and np.isfinite(stats["actor_loss"])
+@functools.cache
+def check_cases() -> tuple[list, dict, object]:
+    """The solution's check cell's cases, its options and its ``planted``, with ``rlcourse.check_fix`` recording them."""
+    source = cells("solutions")
+    recorded = {}
+    namespace = {"rlcourse": rlcourse, "ddpg": ddpg, "torch": torch, "np": np, "dataclasses": dataclasses,
+                 "lesson_03": lesson_03, "ddpg_update": ddpg.update, "td3_update": ddpg.update}
+    real_check, real_check_fix = rlcourse.check, rlcourse.check_fix
+    rlcourse.check = lambda *args, **kwargs: None
+    rlcourse.check_fix = lambda function, cases, planted, **options: recorded.update(
+        function=function, cases=list(cases), planted=planted, options=options)
+    try:
+        for cell_id in [*CASE_CELLS, FUNCTION_CELL, CHECK_CELL]:
+            exec(compile(source[cell_id], f"{NOTEBOOK}:{cell_id}", "exec"), namespace)  # noqa: S102
+    finally:
+        rlcourse.check, rlcourse.check_fix = real_check, real_check_fix
+    return recorded["cases"], recorded["options"], recorded["planted"]
 
 
-def test_the_find_the_bug_answer_is_the_flipped_sign():
-    question = lesson_03.FIND_THE_BUG.questions[0]
-    answer = question.choices[question.answer]
-    assert "actor loss" in answer and "sign" in answer
-    assert any("(B, 1)" in text for letter, text in question.choices.items() if letter != question.answer)
-    assert lesson_03.FIND_THE_BUG.grade({1: question.answer}, show=False).all_right
+def fresh_cases() -> list:
+    """Deep copies, so that no test sees what another test's calls did to the cases."""
+    import copy
+
+    return copy.deepcopy(check_cases()[0])
+
+
+def check_fix(function):
+    _, options, planted = check_cases()
+    return rlcourse.check_fix(function, fresh_cases(), planted=planted, **options)
+
+
+@pytest.fixture(autouse=True)
+def lenient_checks(monkeypatch):
+    monkeypatch.delenv("RLCOURSE_STRICT_CHECKS", raising=False)  # a check's outcome is what these tests look at
+
+
+def shipped_source() -> str:
+    return cells("notebooks")[FUNCTION_CELL]
+
+
+def edited(old: str, new: str):
+    """The learner's shipped function with one edit."""
+    source = shipped_source()
+    assert source.count(old) == 1, old
+    return function_from(source.replace(old, new))
+
+
+def test_the_check_uses_the_planted_function_and_cases_that_move_the_targets():
+    cases, options, planted = check_cases()
+    assert planted is lesson_03.planted_td3_learning_step and options.get("calls") == 3
+    for case in cases:
+        config = case["config"]
+        assert config.clipped_double_q and config.policy_delay > 1 and config.target_policy_noise > 0  # TD3's update
+    assert any(case["update_number"] % case["config"].policy_delay == 0 for case in cases)  # the soft updates run
+    assert any(case["update_number"] % case["config"].policy_delay != 0 for case in cases)  # and one that skips them
+
+
+def test_the_learners_notebook_shows_the_planted_line_and_nothing_that_points_at_it():
+    source = shipped_source()
+    assert PLANTED_LINE in source and FIXED_LINE not in source
+    assert "BUG" not in source and "FIX" not in source and "planted" not in source.lower()
+    solution = cells("solutions")[FUNCTION_CELL]
+    assert FIXED_LINE in solution and f"# BUG: {PLANTED_LINE}" in solution
+
+
+def test_the_planted_function_behaves_as_the_learners_shipped_code():
+    shipped = function_from(shipped_source())
+    result = check_against_reference(shipped, lesson_03.planted_td3_learning_step, fresh_cases(), calls=3)
+    assert result.passed, result.message
+    # and it is the same code, line for line, but for the decorator and the docstring
+    body = [line.strip() for line in inspect.getsource(lesson_03.planted_td3_learning_step).splitlines()]
+    for line in shipped_source().splitlines()[6:]:
+        assert line.strip() in body, line
+    assert "swap" not in lesson_03.planted_td3_learning_step.__name__
+
+
+def test_the_planted_function_differs_from_the_reference_on_the_cases():
+    result = check_against_reference(lesson_03.planted_td3_learning_step, ddpg.update, fresh_cases(), calls=3)
+    assert result.status == "failed"
+
+
+def test_check_fix_says_not_done_for_the_shipped_code_and_passed_for_the_solution():
+    assert check_fix(function_from(shipped_source())).status == "not done"
+    assert check_fix(function_from(cells("solutions")[FUNCTION_CELL])).status == "passed"
+
+
+@pytest.mark.parametrize("old, new", [
+    (PLANTED_LINE, FIXED_LINE.replace("zip(network.parameters(), target.parameters())",
+                                      "zip(network.parameters(), network.parameters())")),  # averages a net with itself
+    (AVERAGE_LINE, "target_parameter.copy_((1.0 - config.tau) * parameter + config.tau * target_parameter)"),  # weights
+    (AVERAGE_LINE, "target_parameter.copy_(parameter)"),  # a hard copy: the wrong line, and no averaging at all
+    ("torch.minimum(next_q1, next_q2)", "torch.maximum(next_q1, next_q2)"),  # the wrong line: fix 1 undone
+    ("-config.target_noise_clip, config.target_noise_clip)", "-1.0, 1.0)"),  # the wrong line: the noise's clip
+    ("if update_number % config.policy_delay == 0:", "if True:"),  # the wrong line: the delay dropped
+])
+def test_a_wrong_fix_fails(old, new):
+    assert check_fix(edited(old, new)).status == "failed"
+
+
+def test_a_fix_of_the_right_line_that_overcorrects_fails():
+    # the loop bound right, and also the averaging's weights swapped "to make sure"
+    both = shipped_source().replace(PLANTED_LINE, FIXED_LINE).replace(
+        AVERAGE_LINE, "target_parameter.copy_((1.0 - config.tau) * parameter + config.tau * target_parameter)")
+    assert check_fix(function_from(both)).status == "failed"
+
+
+@pytest.mark.parametrize("old, new", [
+    (PLANTED_LINE, FIXED_LINE),
+    (PLANTED_LINE + "\n                    " + AVERAGE_LINE,
+     FIXED_LINE + "\n                    target_parameter.lerp_(parameter, config.tau)"),
+    (PLANTED_LINE + "\n                    " + AVERAGE_LINE,
+     "for target_parameter, parameter in zip(target.parameters(), network.parameters()):\n"
+     "                    " + AVERAGE_LINE),  # the names swapped instead of the zip's order
+    (AVERAGE_LINE, "parameter.copy_(config.tau * target_parameter + (1.0 - config.tau) * parameter)"),  # the names
+])
+def test_a_right_fix_passes(old, new):
+    assert check_fix(edited(old, new)).status == "passed"
+
+
+def test_a_rewrite_that_keeps_the_bug_is_still_not_done():
+    rewritten = edited(AVERAGE_LINE, "target_parameter.mul_(1.0 - config.tau).add_(parameter, alpha=config.tau)")
+    assert check_fix(rewritten).status == "not done"
+
+
+def test_the_stored_curves_hold_both_runs_with_the_signals_the_lesson_plots():
+    path = REPO_ROOT / "results" / "03_curves_find_the_bug.json"
+    assert path.is_file(), "make it with a full-budget run (results/03_research.md says how)"
+    assert path.stat().st_size < 100_000
+    runs = stored_curves("03", "find_the_bug")
+    assert set(runs) == {"healthy TD3 (section 10)", "the planted bug"}
+    fields = {"log_steps", "log_mean_q", "log_critic_loss", "log_actor_loss", "eval_returns", "start_q_minus_return",
+              "flight_length"}
+    for label, run in runs.items():
+        assert set(run) == fields, label
+        assert len({len(values) for values in run.values()}) == 1 and 5 <= len(run["log_steps"]) <= 500, label
+        assert run["log_steps"] == sorted(run["log_steps"])
+    healthy, planted = runs["healthy TD3 (section 10)"], runs["the planted bug"]
+    assert healthy["log_steps"] == planted["log_steps"]  # the same env-step budget
+    assert json.loads(path.read_text())["lesson"] == "03"
+    # the shapes the lesson's text reads off them: a critic that sees one step ahead
+    assert planted["log_critic_loss"][-1] < healthy["log_critic_loss"][-1] / 10  # its easy targets, fitted ever better
+    assert np.ptp(planted["log_mean_q"]) < np.ptp(healthy["log_mean_q"]) / 3  # a Q that hardly moves
+    assert np.nanmean(planted["start_q_minus_return"]) > np.nanmean(healthy["start_q_minus_return"]) + 5  # promises
 
 
 class RecordingEnv(gym.Wrapper):

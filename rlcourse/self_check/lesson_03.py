@@ -1,13 +1,12 @@
 """Lesson 03's self-check (the TD target and its time-limit cut, clipped double Q, the actor's gradient,
-reading a critic's Q) and its find-the-bug exercise.
+reading a critic's Q) and the planted function of its find-the-bug exercise.
 
-For teachers: the find-the-bug run trains plain DDPG with :func:`planted_bug_functions`, whose actor
-loss has its sign flipped (:func:`_actor_loss`; see its docstring for what goes wrong and what the curves show).
+For teachers: the find-the-bug run trains TD3 with :func:`planted_td3_learning_step` as its update, the flat TD3
+update the learner's notebook shows as exercise 3.10 (``td3_learning_step``), whose soft update moves the networks
+towards their targets instead of the targets towards them (see its docstring for what goes wrong).
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import torch
 
@@ -86,68 +85,43 @@ QUIZ = Quiz("Self-check: lesson 03", (
 ))
 
 
-def _actor_loss(actor: torch.nn.Module, critic: torch.nn.Module, observations: torch.Tensor) -> torch.Tensor:
-    """The planted bug (for teachers): the reference actor loss with its sign flipped, ``+mean(Q(s, mu(s)))``.
+def planted_td3_learning_step(agent: ddpg.Agent, actor_optimizer: torch.optim.Optimizer,
+                              critic_optimizer: torch.optim.Optimizer, batch: ddpg.Batch, config: ddpg.DDPGConfig,
+                              update_number: int, generator: torch.Generator | None = None) -> dict[str, float]:
+    """The planted bug (for teachers): TD3's update written flat, its soft update's loop binding the names wrongly.
 
-    Exactly the negative of :func:`rlcourse.algos.ddpg.actor_loss`, so its gradient with respect to
-    the actor's weights is the reference's negated: the actor descends the critic's slope instead of
-    climbing it, towards the actions the critic rates lowest. Nothing fails and nothing warns. The
-    critic still fits honest TD targets, but of an actor that hunts for its lowest values, so at full
-    budget the mean Q on the batches falls steadily, far below anything the flights earn, where the
-    healthy run's climbs with its flights. The actor loss, now ``+mean Q(s, mu(s))``, falls with it
-    instead of mirroring it, so ``-actor loss - mean Q`` is large, not a few tenths; the critic loss
-    keeps growing where the healthy run's bumps and settles; the training flights stay short and the
-    evaluations fall below the untrained actor's, every flight a crash. (The measured values are in
-    results/03_research.md.)
+    Behaves as the cell the learner's notebook ships (exercise 3.10, ``td3_learning_step``); the reference is
+    :func:`rlcourse.algos.ddpg.update` with TD3's three fixes on (the check's cases and the run use them all).
+    Everything is the reference's but the soft update's loop, ``zip(target.parameters(), network.parameters())``:
+    the name ``parameter`` gets the target's weights and ``target_parameter`` the network's, so the Polyak line
+    below it, right as written, moves each *network* by ``tau`` towards its target, and the target networks never
+    move. They keep their initial weights, whose values are near 0 everywhere (the last layers start near 0), so
+    the TD target is about ``r``: the critics learn what one step earns and nothing after it, and the actor climbs
+    a critic that sees one step ahead. Nothing fails: a network and its target have the same shapes, every value
+    is ordinary, the losses are finite. What the curves show is in results/03_research.md.
     """
-    return critic(observations, actor(observations)).mean()
-
-
-def planted_bug_functions(functions: ddpg.DDPGFunctions | None = None) -> ddpg.DDPGFunctions:
-    """``functions`` (the references when None) with the planted actor loss, for the find-the-bug run.
-
-    For teachers: the bug is the actor loss's sign (:func:`_actor_loss`, the reference's negative), so
-    the actor descends Q instead of ascending it; the signals it gives are in that function's
-    docstring. The learning step is the reference :func:`rlcourse.algos.ddpg.update`, which runs on the
-    pieces here (a learner's own update would call the learner's own actor loss, not the planted one);
-    everything else (the sampling, the action mapping, the targets, the critic loss, the soft update)
-    is ``functions``' own.
-    """
-    functions = functions or ddpg.DDPGFunctions()
-    return dataclasses.replace(functions, actor_loss=_actor_loss, update=ddpg.update)
-
-
-FIND_THE_BUG = Quiz("Find the bug: lesson 03", (
-    Question(
-        "The run above is plain DDPG with one of its functions swapped for a wrong one. Which one? Read its signals "
-        "against the healthy run's over the same steps.",
-        choices={
-            "a": "the time-limit cut treated as a crash: the target of a flight's last step at 10 s has no future",
-            "b": "the TD target ignores `terminated`: a crash bootstraps from the crashed state as if the flight "
-                 "went on",
-            "c": "the TD target keeps $Q'$ as a (B, 1) column against the (B,) rewards: every transition's future "
-                 "is the batch's mean value",
-            "d": "the actor loss has the wrong sign: the actor descends the critic's slope instead of climbing it",
-        },
-        answer="d",
-        explanation="The mean Q falls from the first updates on and keeps falling, far below anything the flights "
-                    "earn (the healthy run's climbs with its flights): the critic's $Q(s_0, a_0)$ of the last "
-                    "flights sits well below the discounted return they earned. The actor loss falls with it "
-                    "instead of mirroring it (the loss is now $+Q(s, \\mu(s))$, so `-actor loss - mean Q` is large, "
-                    "not a few tenths); the critic loss keeps growing where the healthy run's bumps and settles; the "
-                    "flights stay short, and the evaluations fall below the untrained actor's, every flight a "
-                    "crash. With the sign flipped the actor moves its actions *down* "
-                    "the critic's slope, to what the critic rates lowest, so the TD target $r + \\gamma Q'(s', "
-                    "\\mu'(s'))$ values every next state by its worst action, and the critic's low errors, which "
-                    "the actor seeks out, feed on themselves: plain DDPG's overestimation, mirrored. The others "
-                    "look different: (a) changes only the rare flights that reach the 10-second limit, hardly any "
-                    "in a run this short (the table counts them), so its curves would be the healthy run's; (b) "
-                    "still learns: its flights grow long and its evaluations rise, as fast as the healthy run's or "
-                    "faster, with a Q that dips below 0 on the way; (c) learns nothing but falls nowhere: the "
-                    "mean Q settles within a few thousand updates at a small value below 0 and stays flat, the "
-                    "actor loss mirrors it (`-actor loss - mean Q` near 0: the critic sees no better action), the "
-                    "critic loss creeps up slowly and the flights stay as short as the untrained actor's.",
-        hint="Section 11: does the bug run's Q follow the flights, fall far below what they earn, or not move? And "
-             "does its actor loss mirror its mean Q?",
-    ),
-))
+    observations, next_observations = agent.normalize(batch.observations), agent.normalize(batch.next_observations)
+    actions, rewards, terminated = (torch.from_numpy(x) for x in (batch.actions, batch.rewards, batch.terminated))
+    with torch.no_grad():  # the TD target: a constant of the regression
+        noise = (torch.randn(actions.shape, generator=generator) * config.target_policy_noise).clamp(
+            -config.target_noise_clip, config.target_noise_clip)
+        next_actions = (agent.actor_target(next_observations) + noise).clamp(-1.0, 1.0)
+        next_q1, next_q2 = (target(next_observations, next_actions) for target in agent.critic_targets)
+        targets = rewards + config.gamma * (1.0 - terminated) * torch.minimum(next_q1, next_q2)
+    q_values = [critic(observations, actions) for critic in agent.critics]
+    loss = sum(((q - targets) ** 2).mean() for q in q_values)
+    critic_optimizer.zero_grad()
+    loss.backward()
+    critic_optimizer.step()
+    stats = {"critic_loss": loss.item() / len(q_values), "q": q_values[0].mean().item()}
+    if update_number % config.policy_delay == 0:
+        policy_loss = -agent.critics[0](observations, agent.actor(observations)).mean()
+        actor_optimizer.zero_grad()
+        policy_loss.backward()
+        actor_optimizer.step()
+        with torch.no_grad():  # the targets follow their networks
+            for network, target in ((agent.actor, agent.actor_target), (agent.critics, agent.critic_targets)):
+                for parameter, target_parameter in zip(target.parameters(), network.parameters()):
+                    target_parameter.copy_(config.tau * parameter + (1.0 - config.tau) * target_parameter)
+        stats["actor_loss"] = policy_loss.item()
+    return stats
