@@ -184,6 +184,42 @@ def test_training_uses_the_learners_functions_and_checks_what_their_update_retur
                   functions=dqn.DQNFunctions(update=lambda *args: 0.0))
 
 
+def test_train_runs_the_loop_of_its_functions_on_the_parts_it_made_and_returns_the_logs_history():
+    seen = {}
+
+    def my_loop(**arguments):
+        seen.update(arguments)
+        dqn.training_loop(**arguments)
+
+    config = dqn.DQNConfig(**SMALL)
+    network, history = dqn.train(config, seed=2, max_env_steps=400, progress=False,
+                                 functions=dqn.DQNFunctions(training_loop=my_loop))
+    assert set(seen) == {"q_network", "target_network", "optimizer", "memory", "games", "budget", "config", "functions",
+                         "rng", "generator", "log"}
+    assert seen["q_network"] is network and seen["log"].history is history and seen["config"] is config
+    assert isinstance(seen["memory"], dqn.ReplayMemory) and len(seen["memory"]) == 400
+    assert not seen["target_network"].body.hidden_weight.requires_grad
+    reference, reference_history = dqn.train(config, seed=2, max_env_steps=400, progress=False)
+    assert all(torch.equal(a, b) for a, b in zip(network.state_dict().values(), reference.state_dict().values()))
+    assert history.updates == reference_history.updates and history.env_steps == reference_history.env_steps
+
+
+def test_the_training_log_writes_a_row_when_due_and_at_the_budgets_end():
+    from rlcourse.budgets import TrainingBudget
+
+    rows = []
+    log = dqn.TrainingLog(TrainingBudget(max_env_steps=50), callback=lambda history, _: rows.append(len(history.env_steps)),
+                          every_env_steps=20, clock=lambda: 1.5)
+    log.learned({"loss": 0.5, "q": -0.25})
+    for env_steps in range(10, 60, 10):
+        log.step(env_steps, 0.3, np.array([1.0, -1.0, -1.0, 0.0]), [-3.0] if env_steps == 20 else [], updates=env_steps // 10)
+    assert log.history.env_steps == [20, 40, 50] and rows == [1, 2, 3]
+    assert log.history.point_win_rate[0] == pytest.approx(2 / 6) and log.history.games == [1, 1, 1]
+    assert log.history.loss[0] == 0.5 and np.isnan(log.history.loss[1]) and log.history.wall_time_s == [1.5] * 3
+    with pytest.raises(ValueError, match="it must return"):
+        log.learned(0.5)
+
+
 def test_a_game_cut_by_the_time_limit_is_not_stored_as_a_transition(monkeypatch):
     stored = []
     original_add = dqn.ReplayMemory.add

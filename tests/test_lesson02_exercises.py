@@ -16,6 +16,7 @@ EXERCISES = {  # exercise cell, its check cell, cells the exercise needs first
     "double_target": ("lesson02-double", "lesson02-double-check", ("lesson02-greedy",)),
     "update": ("lesson02-update", "lesson02-update-check", ("lesson02-greedy", "lesson02-target", "lesson02-huber",
                                                            "lesson02-double")),
+    "loop": ("lesson02-loop", "lesson02-loop-check", ()),
 }
 
 
@@ -106,6 +107,9 @@ TARGET_RIGHT = {
     "torch.where on the mask": [(TARGET, "    return torch.where(terminated.bool(), rewards, "
                                          "rewards + gamma * next_q_values.max(dim=1).values)")],
     "amax of detached values": [(TARGET, "    return rewards + gamma * (1 - terminated) * next_q_values.detach().amax(dim=1)")],
+    # issue 41: a target computed under torch.no_grad() is a constant, as it should be, not "no gradient"
+    "under torch.no_grad()": [(TARGET, "    with torch.no_grad():\n"
+                                       "        return rewards + gamma * (1.0 - terminated) * next_q_values.max(dim=1).values")],
 }
 
 HUBER = "    return torch.where(error <= delta, 0.5 * error ** 2, delta * (error - 0.5 * delta)).mean()"
@@ -183,10 +187,61 @@ UPDATE_RIGHT = {
     "zero_grad(set_to_none=False)": [(ZERO_GRAD, "    optimizer.zero_grad(set_to_none=False)\n")],
 }
 
+ACT = "        epsilon = functions.epsilon_at(env_steps, config.epsilon_start, config.epsilon_end, config.epsilon_decay_steps)\n"
+NEXT = "        next_pixels = games.encode()\n"
+STEP = "        rewards, truncated, finished = games.step(actions)\n"
+KEPT = "        kept = ~truncated\n"
+ADVANCE = "        pixels = next_pixels\n"
+COUNT = "        env_steps += config.num_envs\n"
+LEARN_WHILE = ("        while env_steps >= config.learning_starts and \\\n"
+               "                updates < (env_steps - config.learning_starts) // config.env_steps_per_update + 1:\n")
+REFRESH_IF = "            if updates % config.target_update_every == 0:\n"
+REFRESH = "                target_network.load_state_dict(q_network.state_dict())\n"
+SAMPLE = "            batch = functions.sample(memory, config.batch_size, rng)\n"
+RECORD = "        log.step(env_steps, epsilon, rewards, finished, updates)\n"
+LOOP_WRONG = {
+    "the target network refreshed every step": [(REFRESH_IF + REFRESH, ""),
+                                                (RECORD, "        target_network.load_state_dict(q_network.state_dict())\n" + RECORD)],
+    "the target network refreshed after every update": [(REFRESH_IF, "            if True:\n")],
+    "the target network never refreshed": [(REFRESH_IF + REFRESH, "")],
+    "the refresh counted in env steps, not updates": [(REFRESH_IF, "            if env_steps % config.target_update_every == 0:\n")],
+    "updates from the first step (learning_starts ignored)": [
+        (LEARN_WHILE, "        while updates < env_steps // config.env_steps_per_update:\n")],
+    "warmed up once the memory holds a batch, not learning_starts": [
+        (LEARN_WHILE, "        while len(memory) >= config.batch_size and updates < env_steps // config.env_steps_per_update:\n")],
+    "at most one update a step (if, not while)": [(LEARN_WHILE, LEARN_WHILE.replace("while", "if", 1))],
+    "an update whenever the env steps are a multiple of env_steps_per_update": [
+        (LEARN_WHILE, "        if env_steps >= config.learning_starts and env_steps % config.env_steps_per_update == 0:\n")],
+    "epsilon never decayed": [(ACT, "        epsilon = config.epsilon_start\n")],
+    "epsilon from the updates, not the env steps": [(ACT, ACT.replace("epsilon_at(env_steps", "epsilon_at(updates"))],
+    "the next observation from the reset (the first screens), not the step's": [
+        ("    pixels = games.encode()\n", "    pixels = first_pixels = games.encode()\n"), (NEXT, "        next_pixels = first_pixels\n")],
+    "the next observation read before the step (s' = s)": [(STEP + NEXT, NEXT + STEP)],
+    "the observation never advanced": [(ADVANCE, "")],
+    "a truncated game stored as terminal": [
+        (KEPT, "        kept = np.ones(len(actions), bool)\n"), ("(rewards != 0)[kept]", "((rewards != 0) | truncated)[kept]")],
+    "a truncated game stored, bootstrapping from the next game's start": [(KEPT, "        kept = np.ones(len(actions), bool)\n")],
+    "terminated only where a point was won": [("(rewards != 0)[kept]", "(rewards > 0)[kept]")],
+    "the budget counted in updates": [("    while not budget.exhausted(env_steps):\n", "    while not budget.exhausted(updates):\n")],
+    "the budget counted in loop steps, one per step": [(COUNT, "        env_steps += 1\n")],
+    "the history told before the step's updates": [(RECORD, ""), (COUNT, COUNT + RECORD)],
+    "no history": [(RECORD, "")],
+}
+LOOP_RIGHT = {
+    "memory.sample instead of functions.sample": [(SAMPLE, "            batch = memory.sample(config.batch_size, rng)\n")],
+    "the updates due counted first": [
+        (LEARN_WHILE, "        due = 0 if env_steps < config.learning_starts else \\\n"
+                      "            (env_steps - config.learning_starts) // config.env_steps_per_update + 1\n"
+                      "        for _ in range(due - updates):\n")],
+    "the target network refreshed from a copy of the weights": [
+        (REFRESH, "                target_network.load_state_dict({k: v.clone() for k, v in q_network.state_dict().items()})\n")],
+    "the transitions selected with np.flatnonzero": [(KEPT, "        kept = np.flatnonzero(~truncated)\n")],
+}
+
 WRONG = {"epsilon": EPSILON_WRONG, "greedy": GREEDY_WRONG, "epsilon_greedy": EPSILON_GREEDY_WRONG, "target": TARGET_WRONG,
-         "huber": HUBER_WRONG, "double_target": DOUBLE_WRONG, "update": UPDATE_WRONG}
+         "huber": HUBER_WRONG, "double_target": DOUBLE_WRONG, "update": UPDATE_WRONG, "loop": LOOP_WRONG}
 RIGHT = {"epsilon": EPSILON_RIGHT, "greedy": GREEDY_RIGHT, "epsilon_greedy": EPSILON_GREEDY_RIGHT, "target": TARGET_RIGHT,
-         "huber": HUBER_RIGHT, "double_target": DOUBLE_RIGHT, "update": UPDATE_RIGHT}
+         "huber": HUBER_RIGHT, "double_target": DOUBLE_RIGHT, "update": UPDATE_RIGHT, "loop": LOOP_RIGHT}
 
 
 @pytest.mark.parametrize("exercise, wrong", every(WRONG))
@@ -202,3 +257,34 @@ def test_each_check_passes_correct_variants(lesson, exercise, right):
 def test_every_exercise_has_at_least_four_wrong_answers():
     assert set(WRONG) == set(RIGHT) == set(EXERCISES)
     assert all(len(answers) >= 4 for answers in WRONG.values())
+
+
+def test_the_lessons_training_with_the_learners_loop_is_the_reference_training_bit_for_bit(lesson):
+    """The solution's loop (Exercise 2.7) on the solution's pieces trains as dqn.train's own loop: same weights, same
+    history (wall times aside), on the lesson's config with a shorter warm-up and more frequent target refreshes."""
+    import dataclasses
+
+    import numpy as np
+    import torch
+
+    from rlcourse.algos import dqn
+
+    namespace = dict(lesson.namespace)
+    for cell in ("lesson02-epsilon", "lesson02-greedy", "lesson02-target", "lesson02-huber", "lesson02-double",
+                 "lesson02-update", "lesson02-loop"):
+        lesson.run(cell, namespace)
+    lesson_config = namespace["config"]
+    config = dataclasses.replace(lesson_config, learning_starts=1_600, target_update_every=10)
+    functions = dqn.DQNFunctions(**{name: namespace[name] for name in (
+        "epsilon_at", "epsilon_greedy_actions", "q_learning_target", "double_q_learning_target", "huber_loss",
+        "update", "training_loop")})
+    learners, learners_history = dqn.train(config, seed=5, max_env_steps=3_200, progress=False, functions=functions)
+    assert namespace["training_loop"].learner_calls == 1 and namespace["training_loop"].reference_calls == 0
+    assert namespace["update"].learner_calls > 20  # the learner's update ran inside the learner's loop
+    reference, reference_history = dqn.train(config, seed=5, max_env_steps=3_200, progress=False)
+    assert reference_history.updates[-1] == (3_200 - 1_600) // config.env_steps_per_update + 1
+    for name, value in reference.state_dict().items():
+        assert torch.equal(value, learners.state_dict()[name]), name
+    rows, learners_rows = reference_history.as_dict(), learners_history.as_dict()
+    rows.pop("wall_time_s"), learners_rows.pop("wall_time_s")
+    np.testing.assert_equal(learners_rows, rows)  # NaN where no game has finished yet, in both

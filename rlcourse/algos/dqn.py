@@ -400,30 +400,6 @@ def update(q_network: QNetwork, target_network: QNetwork, optimizer: torch.optim
     return {"loss": float(loss.detach()), "q": float(q_values.detach().mean())}
 
 
-# ---- the pieces a learner writes ------------------------------------------------------------
-@dataclass(frozen=True)
-class DQNFunctions:
-    """The pieces of DQN a lesson's learner writes; :func:`train` uses these.
-
-    Each defaults to this module's reference, so ``DQNFunctions()`` is the reference DQN and
-    ``DQNFunctions(huber_loss=my_loss)`` swaps in one piece. While ``update`` is the reference
-    :func:`update`, it runs on this dataclass's targets and loss.
-    """
-
-    epsilon_at: Callable = epsilon_at
-    """(env_steps, start, end, decay_steps) -> epsilon"""
-    epsilon_greedy_actions: Callable = epsilon_greedy_actions
-    """(q_values (N, A), epsilon, torch.Generator) -> action indices (N,)"""
-    q_learning_target: Callable = q_learning_target
-    """(rewards (B,), next_q_values (B, A), terminated (B,), gamma) -> targets (B,)"""
-    double_q_learning_target: Callable = double_q_learning_target
-    """(rewards, next_q_online (B, A), next_q_target (B, A), terminated, gamma) -> targets (B,)"""
-    huber_loss: Callable = huber_loss
-    """(q_values (B,), targets (B,), delta) -> scalar tensor"""
-    update: Callable = update
-    """(q_network, target_network, optimizer, batch, config, functions) -> stats dict, as :func:`update`"""
-
-
 # ---- training -------------------------------------------------------------------------------
 LOG_EVERY_ENV_STEPS = 20_000
 """:class:`History` gets one row per this many env steps"""
@@ -469,6 +445,177 @@ def _checked_statistics(stats, update_function: Callable) -> dict[str, float]:
     return stats
 
 
+class TrainingLog:
+    """The course's bookkeeping around :func:`training_loop`: the :class:`History`, the progress bar, the callback.
+
+    The loop reports each step (:meth:`step`) and each update's statistics (:meth:`learned`); the log counts the
+    points won and lost and the finished games, and writes a row of the history every ``every_env_steps`` env steps
+    and at the step that ends the budget.
+
+    Args:
+        budget: the loop's budget (its clock gives the rows' ``wall_time_s``; its end, the last row).
+        q_network: passed to ``callback``.
+        bar: the progress bar to update each step (None: none).
+        callback: called as ``callback(history, q_network)`` after every row.
+        log_every_seconds: also print a line this often.
+        every_env_steps: env steps between rows.
+        clock: seconds since the training started (default: the budget's clock); a check passes a fixed one.
+    """
+
+    def __init__(self, budget: TrainingBudget, q_network: QNetwork | None = None, bar: BudgetBar | None = None,
+                 callback: Callable[[History, QNetwork], None] | None = None, log_every_seconds: float | None = None,
+                 every_env_steps: int = LOG_EVERY_ENV_STEPS, clock: Callable[[], float] | None = None) -> None:
+        self.history = History()
+        self.budget, self.q_network, self.bar, self.callback = budget, q_network, bar, callback
+        self.log_every_seconds, self.every_env_steps = log_every_seconds, int(every_env_steps)
+        self.clock = clock
+        self.finished_returns: list[float] = []
+        self.points_won = self.points_lost = 0
+        self.row_stats: list[dict[str, float]] = []
+        self.next_row_steps = self.every_env_steps
+        self.last_log_s = 0.0
+
+    def _seconds(self) -> float:
+        return self.budget.elapsed if self.clock is None else float(self.clock())
+
+    def learned(self, stats, update_function: Callable = update) -> dict[str, float]:
+        """Keep one update's statistics (``{"loss": float, "q": float}``, checked) for the next row."""
+        self.row_stats.append(_checked_statistics(stats, update_function))
+        return stats
+
+    def step(self, env_steps: int, epsilon: float, rewards: np.ndarray, finished: Sequence[float], updates: int) -> None:
+        """After each step of all N games: env steps and updates so far, the step's epsilon, its rewards (N,) and the
+        returns of the games it finished. Writes a row when one is due."""
+        self.finished_returns.extend(finished)
+        self.points_won += int((np.asarray(rewards) > 0).sum())
+        self.points_lost += int((np.asarray(rewards) < 0).sum())
+        if env_steps >= self.next_row_steps or self.budget.exhausted(env_steps):
+            self.next_row_steps += self.every_env_steps
+            self._row(env_steps, epsilon, updates)
+        if self.bar is not None:
+            recent = self.finished_returns[-RECENT_GAMES:]
+            self.bar.update(env_steps, ret=f"{np.mean(recent):.1f}" if recent else "-", eps=f"{epsilon:.2f}")
+
+    def _row(self, env_steps: int, epsilon: float, updates: int) -> None:
+        recent, stats = self.finished_returns[-RECENT_GAMES:], self.row_stats
+        history = self.history
+        history.add(env_steps=env_steps, wall_time_s=self._seconds(), epsilon=epsilon,
+                    point_win_rate=self.points_won / max(self.points_won + self.points_lost, 1),
+                    mean_return=float(np.mean(recent)) if recent else float("nan"),
+                    games=len(self.finished_returns), updates=updates,
+                    loss=float(np.mean([s["loss"] for s in stats])) if stats else float("nan"),
+                    q=float(np.mean([s["q"] for s in stats])) if stats else float("nan"))
+        self.points_won = self.points_lost = 0
+        self.row_stats = []
+        if self.callback is not None:
+            self.callback(history, self.q_network)
+        if self.log_every_seconds is not None and history.wall_time_s[-1] - self.last_log_s >= self.log_every_seconds:
+            self.last_log_s = history.wall_time_s[-1]
+            print(f"{history.wall_time_s[-1]:7.0f}s {env_steps:10d} steps {history.games[-1]:6d} games "
+                  f"return(last 20) {history.mean_return[-1]:6.2f} points won {history.point_win_rate[-1]:.3f} "
+                  f"eps {epsilon:.3f} q {history.q[-1]:.3f}", flush=True)
+
+
+def training_loop(q_network: QNetwork, target_network: QNetwork, optimizer: torch.optim.Optimizer,
+                  memory: ReplayMemory, games, budget: TrainingBudget, config: DQNConfig, functions: DQNFunctions,
+                  rng: np.random.Generator, generator: torch.Generator, log: TrainingLog) -> None:
+    """DQN's training loop: play epsilon-greedily, store, learn from the memory, refresh the target network.
+
+    Each step one network call values the screens of all N games, ``functions.epsilon_greedy_actions`` picks the
+    actions, and the step's transitions go into ``memory`` (a game cut by its time limit stores none, since its next
+    screen is the next game's). Once ``config.learning_starts`` env steps are played, updates keep pace with the env
+    steps: after ``env_steps`` of them, ``(env_steps - learning_starts) // env_steps_per_update + 1`` updates have
+    been made, each on a batch drawn from the memory (``functions.sample``) and followed, every ``config.target_update_every`` updates, by copying Q into the target network.
+
+    Args:
+        q_network, target_network, optimizer: Q, Q' and the optimiser over Q's parameters; changed in place.
+        memory: the replay memory, empty at the start.
+        games: the N games: ``games.encode()`` gives their screens as pixel inputs (N, 2 * 6400) int8;
+            ``games.step(actions)`` plays action indices (N,) and returns (rewards (N,), truncated (N,) bool, returns
+            of the games that ended); a game that ends starts again by itself.
+        budget: ``budget.exhausted(env_steps)``, env steps of all games together.
+        config: the hyperparameters.
+        functions: the pieces to use (:class:`DQNFunctions`).
+        rng, generator: the batches' and the exploration's random generators.
+        log: the course's bookkeeping (:class:`TrainingLog`): told each step and each update's statistics.
+    """
+    pixels = games.encode()
+    env_steps = updates = 0
+    while not budget.exhausted(env_steps):
+        # -- act: one network call values the screens of all N games --
+        epsilon = functions.epsilon_at(env_steps, config.epsilon_start, config.epsilon_end,
+                                       config.epsilon_decay_steps)
+        with torch.no_grad():
+            q_values = q_network(SparseInputs.from_pixels(pixels, config.block_sizes))
+        actions = np.asarray(functions.epsilon_greedy_actions(q_values, epsilon, generator), dtype=np.int64)
+        rewards, truncated, finished = games.step(actions)
+        next_pixels = games.encode()
+        kept = ~truncated  # a cut game's next screen is the next game's: not a transition
+        memory.add(pixels[kept], actions[kept], rewards[kept], next_pixels[kept], (rewards != 0)[kept])
+        pixels = next_pixels
+        env_steps += config.num_envs
+
+        # -- learn: updates from the replay memory, at a fixed ratio to the env steps --
+        while env_steps >= config.learning_starts and \
+                updates < (env_steps - config.learning_starts) // config.env_steps_per_update + 1:
+            batch = functions.sample(memory, config.batch_size, rng)
+            log.learned(functions.update(q_network, target_network, optimizer, batch, config, functions),
+                        functions.update)
+            updates += 1
+            if updates % config.target_update_every == 0:
+                target_network.load_state_dict(q_network.state_dict())
+
+        log.step(env_steps, epsilon, rewards, finished, updates)
+
+
+# ---- the pieces a learner writes ------------------------------------------------------------
+@dataclass(frozen=True)
+class DQNFunctions:
+    """The pieces of DQN a lesson's learner writes; :func:`train` uses these.
+
+    Each defaults to this module's reference, so ``DQNFunctions()`` is the reference DQN and
+    ``DQNFunctions(huber_loss=my_loss)`` swaps in one piece. While ``update`` is the reference
+    :func:`update`, it runs on this dataclass's targets and loss; while ``training_loop`` is the reference
+    :func:`training_loop`, it runs on this dataclass's pieces (a learner's own loop may call them or not).
+    """
+
+    epsilon_at: Callable = epsilon_at
+    """(env_steps, start, end, decay_steps) -> epsilon"""
+    epsilon_greedy_actions: Callable = epsilon_greedy_actions
+    """(q_values (N, A), epsilon, torch.Generator) -> action indices (N,)"""
+    q_learning_target: Callable = q_learning_target
+    """(rewards (B,), next_q_values (B, A), terminated (B,), gamma) -> targets (B,)"""
+    double_q_learning_target: Callable = double_q_learning_target
+    """(rewards, next_q_online (B, A), next_q_target (B, A), terminated, gamma) -> targets (B,)"""
+    huber_loss: Callable = huber_loss
+    """(q_values (B,), targets (B,), delta) -> scalar tensor"""
+    update: Callable = update
+    """(q_network, target_network, optimizer, batch, config, functions) -> stats dict, as :func:`update`"""
+    sample: Callable = ReplayMemory.sample
+    """(memory, batch_size, rng) -> Batch, as ``ReplayMemory.sample``"""
+    training_loop: Callable = training_loop
+    """(q_network, target_network, optimizer, memory, games, budget, config, functions, rng, generator, log) -> None,
+    as :func:`training_loop`"""
+
+
+def training_parts(config: DQNConfig, seed: int, budget: TrainingBudget, q_network: QNetwork | None = None
+                   ) -> dict[str, Any]:
+    """What :func:`training_loop` trains with, made from ``seed`` as :func:`train` makes it: ``q_network`` (a new one
+    unless given), ``target_network`` (its copy), ``optimizer``, an empty ``memory``, the ``games`` (close them
+    after), ``budget``, ``config``, ``rng`` and ``generator``. (Not ``functions`` and ``log``: the caller's.)"""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    generator = torch.Generator().manual_seed(seed)
+    q_network = q_network if q_network is not None else make_q_network(config)
+    check_inputs_match(q_network, config)
+    target_network = copy.deepcopy(q_network).requires_grad_(False)
+    optimizer = make_optimizer(q_network, config)
+    memory = ReplayMemory(config.replay_capacity, config.block_sizes)
+    games = _GameGroups(config, q_network.actions, seed * 1000, encoding="pixels")
+    return dict(q_network=q_network, target_network=target_network, optimizer=optimizer, memory=memory, games=games,
+                budget=budget, config=config, rng=rng, generator=generator)
+
+
 def train(
     config: DQNConfig,
     seed: int = 0,
@@ -483,11 +630,12 @@ def train(
 ) -> tuple[QNetwork, History]:
     """Trains a Q-network on PixelPong with DQN, ``config.num_envs`` games at once.
 
-    Each step one network call values the screens of all N games, ``functions.epsilon_greedy_actions``
-    picks the actions and the transitions go into the replay memory. After ``config.learning_starts``
-    env steps, one ``functions.update`` per ``config.env_steps_per_update`` env steps learns from a batch
-    drawn from the memory, and every ``config.target_update_every`` updates the target network
-    becomes a copy of Q.
+    Makes the networks, the optimiser, the replay memory and the games (:func:`training_parts`), then runs
+    ``functions.training_loop`` (:func:`training_loop` unless a learner's): each step one network call values the
+    screens of all N games, ``functions.epsilon_greedy_actions`` picks the actions and the transitions go into the
+    replay memory. After ``config.learning_starts`` env steps, one ``functions.update`` per
+    ``config.env_steps_per_update`` env steps learns from a batch drawn from the memory, and every
+    ``config.target_update_every`` updates the target network becomes a copy of Q.
 
     Args:
         config: the hyperparameters.
@@ -498,84 +646,23 @@ def train(
             replay memory starts empty and epsilon from ``config.epsilon_start``.
         progress: show a progress bar of the budget that binds, labelled ``description``.
         log_every_seconds: also print a line this often (for scripts and logs).
-        functions: the pieces a learner writes (see :class:`DQNFunctions`).
+        functions: the pieces a learner writes (see :class:`DQNFunctions`), the training loop among them.
         callback: called as ``callback(history, q_network)`` after every row of the history.
 
     Returns:
         (the trained Q-network, the :class:`History`).
     """
     budget = TrainingBudget(max_env_steps, max_seconds)  # a clear error before any process starts
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    generator = torch.Generator().manual_seed(seed)
-    q_network = q_network if q_network is not None else make_q_network(config)
-    check_inputs_match(q_network, config)
-    target_network = copy.deepcopy(q_network).requires_grad_(False)
-    optimizer = make_optimizer(q_network, config)
-    memory = ReplayMemory(config.replay_capacity, config.block_sizes)
-    games = _GameGroups(config, q_network.actions, seed * 1000, encoding="pixels")
-    history = History()
-    finished_returns: list[float] = []
-    points_won = points_lost = 0
-    row_stats: list[dict[str, float]] = []
-    env_steps = updates = 0
-    next_row_steps = LOG_EVERY_ENV_STEPS
-    last_log_s = 0.0
-    pixels = games.encode()
+    parts = training_parts(config, seed, budget, q_network)
     budget.start_clock()  # the worker's start-up does not count
     bar = BudgetBar(budget, description, enabled=progress)
+    log = TrainingLog(budget, parts["q_network"], bar, callback, log_every_seconds)
     try:
-        while not budget.exhausted(env_steps):
-            # -- act: one network call values the screens of all N games --
-            epsilon = functions.epsilon_at(env_steps, config.epsilon_start, config.epsilon_end,
-                                           config.epsilon_decay_steps)
-            with torch.no_grad():
-                q_values = q_network(SparseInputs.from_pixels(pixels, config.block_sizes))
-            choices = np.asarray(functions.epsilon_greedy_actions(q_values, epsilon, generator), dtype=np.int64)
-            rewards, truncated, finished = games.step(choices)
-            next_pixels = games.encode()
-            kept = ~truncated  # a cut game's next screen is the next game's: not a transition
-            memory.add(pixels[kept], choices[kept], rewards[kept], next_pixels[kept], (rewards != 0)[kept])
-            pixels = next_pixels
-            env_steps += config.num_envs
-            finished_returns.extend(finished)
-            points_won += int((rewards > 0).sum())
-            points_lost += int((rewards < 0).sum())
-
-            # -- learn: updates from the replay memory, at a fixed ratio to the env steps --
-            while env_steps >= config.learning_starts and \
-                    updates < (env_steps - config.learning_starts) // config.env_steps_per_update + 1:
-                batch = memory.sample(config.batch_size, rng)
-                row_stats.append(_checked_statistics(
-                    functions.update(q_network, target_network, optimizer, batch, config, functions), functions.update))
-                updates += 1
-                if updates % config.target_update_every == 0:
-                    target_network.load_state_dict(q_network.state_dict())
-
-            if env_steps >= next_row_steps or budget.exhausted(env_steps):
-                next_row_steps += LOG_EVERY_ENV_STEPS
-                recent = finished_returns[-RECENT_GAMES:]
-                history.add(env_steps=env_steps, wall_time_s=budget.elapsed, epsilon=epsilon,
-                            point_win_rate=points_won / max(points_won + points_lost, 1),
-                            mean_return=float(np.mean(recent)) if recent else float("nan"),
-                            games=len(finished_returns), updates=updates,
-                            loss=float(np.mean([s["loss"] for s in row_stats])) if row_stats else float("nan"),
-                            q=float(np.mean([s["q"] for s in row_stats])) if row_stats else float("nan"))
-                points_won = points_lost = 0
-                row_stats = []
-                if callback is not None:
-                    callback(history, q_network)
-                if log_every_seconds is not None and budget.elapsed - last_log_s >= log_every_seconds:
-                    last_log_s = budget.elapsed
-                    print(f"{history.wall_time_s[-1]:7.0f}s {env_steps:10d} steps {len(finished_returns):6d} games "
-                          f"return(last 20) {history.mean_return[-1]:6.2f} points won {history.point_win_rate[-1]:.3f} "
-                          f"eps {epsilon:.3f} q {history.q[-1]:.3f}", flush=True)
-            bar.update(env_steps, ret="-" if not finished_returns else f"{np.mean(finished_returns[-RECENT_GAMES:]):.1f}",
-                       eps=f"{epsilon:.2f}")
+        functions.training_loop(**parts, functions=functions, log=log)
     finally:
-        games.close()
+        parts["games"].close()
         bar.close()
-    return q_network, history
+    return parts["q_network"], log.history
 
 
 # ---- playing and evaluation -----------------------------------------------------------------

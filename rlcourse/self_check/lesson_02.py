@@ -1,20 +1,23 @@
-"""Lesson 02's self-check and find-the-bug exercise (DQN on PixelPong).
+"""Lesson 02's self-check, and the pieces of its checks and its find-the-bug (DQN on PixelPong).
 
 ``QUIZ``: five questions on the lesson's ideas (a Bellman target, epsilon-greedy's probabilities,
-the target network, off-policy learning, double DQN's bias). ``FIND_THE_BUG``: one question on a
-run of ``dqn.train`` with a planted bug, passed as ``functions=planted_bug_functions()``.
+the target network, off-policy learning, double DQN's bias).
 
-For teachers: the planted bug is an inverted terminal mask, ``gamma * terminated * ...`` in both
-targets. Every step inside a point gets the target r (0), and only the transition that ends a point
-bootstraps. Q then learns each step's own reward: over the lesson's ``BUG_ENV_STEPS`` its mean Q
-stays flat at the mean reward per step (just below 0) and the loss falls to almost 0, while a healthy
-run's mean Q sinks steadily as the lost points' -1 flows back. (A target with no mask at all looks
-like the healthy run over those env steps, which is why it is not the planted bug; the measurements
-are in results/02_research.md, "The find-the-bug run".)
+``loop_check_case``: a short training run on a small, fast config (``SMALL_LOOP_CONFIG``), the case on which
+Exercise 2.7's check compares the learner's training loop with the course's (weights, optimiser, memory, history,
+target refreshes: :class:`RefreshWatch`).
+
+``planted_sample``: Exercise 2.8's shipped code, the replay memory's ``sample`` with a planted bug. For teachers:
+it draws its rows below ``batch_size`` instead of below ``len(memory)``, so every batch comes from the first
+``batch_size`` transitions ever stored, the first few steps of play, in which no point ends (until the memory
+wraps around and overwrites those rows with another few steps). The run trains without an error; its mean Q stays
+near 0 and its loss falls to almost nothing, while a healthy run's mean Q sinks steadily as the lost points' -1
+flows back (results/02_research.md, "Find the bug in code").
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from rlcourse.algos import dqn
@@ -72,7 +75,7 @@ QUIZ = Quiz("Lesson 02 self-check", (
         explanation=("Each transition $(s, a, r, s')$ says what the game did after $a$ in $s$, whoever chose $a$; "
                      "the target then values $s'$ by its best action, not by the action the player took next. That "
                      "is what lets DQN reuse a replay memory of old play, and what REINFORCE, on-policy, cannot."),
-        hint="Reread the end of section 2 and the comparison with REINFORCE in section 8.",
+        hint="Reread the end of section 2 and the comparison with REINFORCE in section 9.",
     ),
     Question(
         text=("Two actions are truly worth the same, and each estimate of their values carries an independent "
@@ -95,49 +98,75 @@ QUIZ = Quiz("Lesson 02 self-check", (
     ),
 ))
 
-FIND_THE_BUG = Quiz("Lesson 02: find the bug", (
-    Question(
-        text=("The run above used `dqn.train` with one piece changed. Compare its curves with your run's over the "
-              "same env steps. Which bug is it?"),
-        answer="c",
-        choices={
-            "a": "The epsilon schedule never falls: every action is random, the whole run.",
-            "b": ("The target has no terminal mask: after the transition that ends a point, it adds "
-                  "$\\gamma$ times the value of the next point's first screen."),
-            "c": ("The terminal mask is inverted (`terminated` where `1 - terminated` belongs): the target "
-                  "bootstraps only from the transitions that end a point, and nowhere else."),
-            "d": "The Huber loss's $\\delta$ is 100: it is a squared error for every error that occurs here.",
-        },
-        explanation=("With the mask inverted, every step inside a point gets the target $y = r = 0$, as if nothing "
-                     "followed it, and only a point's last step bootstraps (from the next point's first screen). So "
-                     "$Q$ learns each step's own reward and nothing of what comes after: its mean sits flat at the "
-                     "mean reward per step (just below 0) and the loss falls to almost 0, an easy regression onto "
-                     "near-constant targets. A healthy run's mean $Q$ sinks steadily over the same steps as the "
-                     "lost points' -1 flows back through the screens before them; its points won rise later. With no mask at all (b) $Q$ would sum all the points to come and sink "
-                     "*further* than the healthy run's, below -1 in a long run (over these env steps it looks much "
-                     "like yours). A schedule stuck at 1 (a) would show in the epsilon curve itself. A squared error "
-                     "(d) with errors below 1 is almost the Huber loss here: the curves would look like yours."),
-        hint=("Reread section 8, 'Reading the training signals': what does a healthy run's mean $Q$ do while the agent "
-              "still loses most points, and what would it do if no step's target looked beyond its own reward?"),
-    ),
-))
+def planted_sample(memory: dqn.ReplayMemory, batch_size: int, rng: np.random.Generator) -> dqn.Batch:
+    """Exercise 2.8's shipped code, with its planted bug (for teachers: the rows are drawn below ``batch_size``, not
+    below ``len(memory)``, so every batch comes from the memory's first ``batch_size`` rows)."""
+    if len(memory) == 0:
+        raise ValueError("the replay memory is empty: add transitions before sampling")
+    rows = rng.integers(0, batch_size, size=batch_size)  # the planted bug: batch_size where len(memory) belongs
+    observations = dqn.unpack_observations(memory.observations[rows])
+    next_observations = dqn.unpack_observations(memory.next_observations[rows])
+    return dqn.Batch(
+        observations=dqn.SparseInputs.from_pixels(observations, memory.block_sizes),
+        actions=torch.from_numpy(memory.actions[rows]),
+        rewards=torch.from_numpy(memory.rewards[rows]),
+        next_observations=dqn.SparseInputs.from_pixels(next_observations, memory.block_sizes),
+        terminated=torch.from_numpy(memory.terminated[rows]),
+    )
 
 
-def _double_q_learning_target_inverted_mask(rewards: torch.Tensor, next_q_online: torch.Tensor,
-                                            next_q_target: torch.Tensor, terminated: torch.Tensor,
-                                            gamma: float) -> torch.Tensor:
-    """The planted bug (for teachers): double DQN's target with ``terminated`` where ``1 - terminated`` belongs."""
-    next_values = next_q_target.gather(1, next_q_online.argmax(dim=1, keepdim=True)).squeeze(1)
-    return rewards + gamma * terminated * next_values  # the mask inverted
+# ---- Exercise 2.7's check: a short training run on a small, fast config --------------------------
+class RefreshWatch:
+    """The games of a training loop under check, recording at each step when the target network was refreshed.
+
+    Behaves as the games (``encode``, ``step``); ``refreshes`` lists, for each step at which the target network's
+    weights differ from those at the step before, the env steps played before it: the refreshes the loop made, by
+    the env steps they came at (a refresh after the last step shows in the target network's weights afterwards).
+    """
+
+    def __init__(self, games, target_network: torch.nn.Module, num_envs: int) -> None:
+        self.games, self.target_network, self.num_envs = games, target_network, int(num_envs)
+        self.steps = 0
+        self.refreshes: list[int] = []
+        self._last = self._weights()
+
+    def _weights(self) -> list[torch.Tensor]:
+        return [value.detach().clone() for value in self.target_network.state_dict().values()]
+
+    def encode(self):
+        return self.games.encode()
+
+    def step(self, actions):
+        weights = self._weights()
+        if any(not torch.equal(now, before) for now, before in zip(weights, self._last)):
+            self.refreshes.append(self.steps * self.num_envs)
+        self._last = weights
+        self.steps += 1
+        return self.games.step(actions)
 
 
-def _q_learning_target_inverted_mask(rewards: torch.Tensor, next_q_values: torch.Tensor, terminated: torch.Tensor,
-                                     gamma: float) -> torch.Tensor:
-    """The same bug in the plain target, so the run has it whichever target its config uses."""
-    return rewards + gamma * terminated * next_q_values.max(dim=1).values
+SMALL_LOOP_CONFIG = dict(block_sizes=(8,), hidden_size=8, num_envs=4, batch_size=16, replay_capacity=300,
+                         learning_starts=200, env_steps_per_update=2, target_update_every=25, epsilon_decay_steps=300,
+                         env_kwargs={"max_episode_steps": 60})
+"""a config small enough for a check to train twice in a few seconds: the memory wraps around, epsilon reaches its end,
+more than one update per step, a few target refreshes, games cut by the time limit (every 60 steps) and points won
+and lost"""
 
 
-def planted_bug_functions() -> dqn.DQNFunctions:
-    """The pieces of the find-the-bug run: the reference's, except both targets, whose terminal mask is inverted."""
-    return dqn.DQNFunctions(double_q_learning_target=_double_q_learning_target_inverted_mask,
-                            q_learning_target=_q_learning_target_inverted_mask)
+def loop_check_case(seed: int = 0, max_env_steps: int = 400, row_every_env_steps: int = 160, **changes) -> dict:
+    """The arguments of one call of ``training_loop`` for a check: a short run of ``dqn.DQNConfig(**SMALL_LOOP_CONFIG,
+    **changes)``, made from ``seed`` as ``dqn.train`` makes it (``dqn.training_parts``), with the reference functions,
+    a history row every ``row_every_env_steps`` env steps and a fixed clock (so the rows' wall times agree), and
+    the games watched for target refreshes (:class:`RefreshWatch`)."""
+    from rlcourse.budgets import TrainingBudget
+
+    config = dqn.DQNConfig(**{**SMALL_LOOP_CONFIG, **changes})
+    budget = TrainingBudget(max_env_steps=max_env_steps)
+    parts = dqn.training_parts(config, seed, budget)
+    parts["games"] = RefreshWatch(parts["games"], parts["target_network"], config.num_envs)
+    log = dqn.TrainingLog(budget, parts["q_network"], every_env_steps=row_every_env_steps, clock=_no_time)
+    return dict(parts, functions=dqn.DQNFunctions(), log=log)
+
+
+def _no_time() -> float:
+    return 0.0
