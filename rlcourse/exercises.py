@@ -30,6 +30,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import inspect
 import os
 import sys
 import types
@@ -153,7 +154,9 @@ def check_against_reference(function: Callable, reference: Callable, cases: Iter
         if changed is not None:
             return CheckResult(number, name, "failed",
                                f"Exercise {number} `{name}`: case {index}: {'after the call' if repeats == 1 else after[1:]}"
-                               f" its inputs are not as the reference leaves them.\n  inputs:   {shown}\n  ({changed})")
+                               f", {_returned_first(expected, got, draws, rtol, atol)} "
+                               f"{_changed_argument(changed, reference, len(args))}.\n"
+                               f"  inputs:   {shown}\n  ({changed})")
         if draws:
             difference = _distribution_difference(expected, got) or _joint_difference(expected, got)
             if difference is not None:
@@ -186,6 +189,34 @@ def check_against_reference(function: Callable, reference: Callable, cases: Iter
 
 
 # ---- what a function changed: the inputs' states after the calls ------------------------------
+def _returned_first(expected: list, got: list, draws: int | None, rtol: float, atol: float) -> str:
+    """What a learner sees first, for a message about an input's state: whether the returns matched."""
+    if draws:
+        return "whatever it drew,"
+    try:
+        difference = _difference(expected[-1], got[-1], rtol, atol)
+    except Exception:  # only words for the message: the verdict is the inputs' difference
+        difference = "values differ"
+    if difference is None:
+        return "it returns what the reference returns, but"
+    return (f"it returns something else ({difference}; expected {_short(expected[-1], 80)}, "
+            f"got {_short(got[-1], 80)}), and")
+
+
+def _changed_argument(changed: str, reference: Callable, positional: int) -> str:
+    """The argument a state difference is about, in words: "`q_network` is not as the reference leaves it"."""
+    label = changed[1:].split(" ", 1)[0].split("`", 1)[0] if changed.startswith("`") else ""
+    if changed.startswith("`argument "):
+        position = changed[len("`argument "):].split("`", 1)[0].split(" ", 1)[0]
+        try:
+            names = [p.name for p in inspect.signature(reference).parameters.values()][:positional]
+            label = f"argument {position} ({names[int(position) - 1]})"
+        except (TypeError, ValueError, IndexError):
+            label = f"argument {position}"
+        return f"its {label} is not as the reference leaves it"
+    return f"`{label}` is not as the reference leaves it" if label else "its inputs are not as the reference leaves them"
+
+
 def _input_state_difference(reference_inputs: tuple, learner_inputs: tuple, rtol: float, atol: float) -> str | None:
     """None when every input ended in the same state for the learner as for the reference."""
     (ref_args, ref_kwargs), (learner_args, learner_kwargs) = reference_inputs, learner_inputs
@@ -621,19 +652,76 @@ def _is_numeric_sequence(value) -> bool:
 
 
 def _short(value, limit: int = 160) -> str:
+    """``value`` in a line a learner can read: numbers and arrays as they are, objects by what they are
+    (a network by its class and size, a function by its name, a config by the settings that are not its
+    defaults), never a repr with a memory address or a module's layers."""
     seed = _generator_seed(value)
     if seed is not None:
         return seed
     if type(value).__module__.startswith("torch.optim"):
         return f"{type(value).__name__}(lr={value.param_groups[0].get('lr')})"
+    if isinstance(value, (float, np.floating)) and len(repr(float(value))) > 10:
+        return f"{float(value):.6g}"  # 0.141114, not 0.14111438393592834
+    if isinstance(value, Mapping) and value and all(isinstance(v, (float, np.floating)) for v in value.values()):
+        value = {k: float(f"{v:.6g}") for k, v in value.items()}  # a loss's statistics: six digits, not seventeen
+    described = _described(value)
+    if described is not None:
+        return described if len(described) <= limit else described[: limit - 3] + "..."
     value = _to_numpy(value)
     if isinstance(value, np.ndarray):
         with np.printoptions(precision=4, threshold=12, edgeitems=3):
             text = f"array{value.shape} {value}" if value.ndim else repr(value.item())
     else:
         text = repr(value)
+    if " at 0x" in text or "\n" in text.strip():  # an object's default repr, or a layout over lines
+        text = f"a {type(value).__name__}"
     text = " ".join(text.split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _described(value) -> str | None:
+    """A short description of an object whose repr says little (None for numbers, arrays, text, containers)."""
+    import torch
+
+    if isinstance(value, torch.nn.Module):
+        size = sum(p.numel() for p in value.parameters())
+        return f"a {type(value).__name__} ({size:,} parameters)"
+    if isinstance(value, (types.FunctionType, types.BuiltinFunctionType, types.MethodType)):
+        return f"function {getattr(value, '__qualname__', getattr(value, '__name__', '?'))}"
+    if isinstance(value, functools.partial):
+        return f"partial({_described(value.func) or type(value.func).__name__})"
+    if isinstance(value, type):
+        return f"class {value.__name__}"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _dataclass_summary(value)
+    if hasattr(value, "_fields") and isinstance(value, tuple):
+        return f"a {type(value).__name__} ({', '.join(value._fields)})" if any(
+            _described(v) or _is_array(v) for v in value) else None
+    return None
+
+
+def _dataclass_summary(value) -> str:
+    """A dataclass whose fields all have defaults (settings, a trainer's functions) by the fields that differ from
+    them (``DQNConfig(gamma=0.9)``); one holding data (a batch) by its fields' names (``a Batch (observations, ...)``)."""
+    fields = dataclasses.fields(value)
+    defaults = {}
+    for f in fields:
+        if f.default is not dataclasses.MISSING:
+            defaults[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            defaults[f.name] = f.default_factory()
+    if len(defaults) < len(fields):
+        return f"a {type(value).__name__} ({', '.join(f.name for f in fields)})"
+    changed = []
+    for f in fields:
+        current = getattr(value, f.name)
+        try:
+            same = bool(current == defaults[f.name])
+        except Exception:
+            same = current is defaults[f.name]
+        if not same:
+            changed.append(f"{f.name}={_short(current, 40)}")
+    return f"{type(value).__name__}({', '.join(changed)})" + ("" if changed else " (its defaults)")
 
 
 def _generator_seed(value) -> str | None:

@@ -26,6 +26,8 @@ the notebook. Outside a notebook open a file with ``rerun file.rrd --bind 127.0.
 
 from __future__ import annotations
 
+import html
+import os
 import uuid
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -35,6 +37,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from rlcourse.checkpoints import atomic_write_bytes
+from rlcourse.paths import REPO_ROOT
+from rlcourse.saved_outputs import note_metadata
 
 TIMELINE = "time"
 
@@ -278,8 +282,10 @@ def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480) 
     """Show a saved ``.rrd`` file in an inline Rerun viewer (works offline; see the module docstring).
 
     The viewer keeps the recording and sends it again whenever its page is shown anew (the
-    browser tab reloaded while the kernel runs), so a reloaded notebook still shows it. After a
-    kernel restart, run the cell again. Outside a notebook, print how to open the file instead.
+    browser tab reloaded while the kernel runs), so a reloaded notebook still shows it. Once its
+    kernel is gone (a restart, the next day), a notebook opened in the course's JupyterLab shows in
+    its place a note with the recording's path and how to see it again (run the cell, or
+    ``rerun FILE``). Outside a notebook, print how to open the file instead.
     """
     path = Path(path)
     if not path.is_file():
@@ -289,14 +295,38 @@ def show_rrd(path: str | Path, *, width: int | str = "auto", height: int = 480) 
     except ImportError:
         get_ipython = lambda: None  # noqa: E731
     shell = get_ipython()
+    shown = course_relative(path)
     if shell is None or shell.__class__.__name__ != "ZMQInteractiveShell":
-        print(f"Rerun recording saved to {path}; open it with: rerun {path} --bind 127.0.0.1")
+        print(f"Rerun recording saved to {shown}; open it with: rerun {shown} --bind 127.0.0.1")
         return
     from IPython.display import display
 
     viewer = _recording_viewer_class()(width=width, height=height, rrd=path.read_bytes())
-    display(viewer)
-    print(f"Recording: {path} ({path.stat().st_size / 1e3:.0f} kB); outside the notebook: rerun {path} --bind 127.0.0.1")
+    size_kb = path.stat().st_size / 1e3
+    display(viewer, metadata=note_metadata(recording_note(shown, size_kb)))
+    print(f"Recording: {shown} ({size_kb:.0f} kB); outside the notebook: rerun {shown} --bind 127.0.0.1")
+
+
+def course_relative(path: str | Path) -> str:
+    """``path`` as a learner reads it: relative to the course's folder when it is inside it, else as it is."""
+    path = Path(path)
+    try:
+        return Path(os.path.abspath(path)).relative_to(REPO_ROOT).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def recording_note(shown: str, size_kb: float) -> dict[str, str]:
+    """What a saved notebook shows where a Rerun viewer was once its kernel is gone (text and HTML)."""
+    again = "run this cell, or outside the notebook"
+    command = f"rerun {shown} --bind 127.0.0.1"
+    text = (f"Rerun recording {shown} ({size_kb:.0f} kB): its viewer was here while the kernel that drew it ran. "
+            f"To see it again, {again}: {command}")
+    page = (f'<div class="rlcourse-rerun-note" style="border-left:4px solid #8bc34a;padding:0.4em 0.8em;'
+            f'background:rgba(139,195,74,0.08)"><b>Rerun 3D recording</b> <code>{html.escape(shown)}</code> '
+            f"({size_kb:.0f} kB). Its viewer was here while the kernel that drew it ran. To see it again, {again}: "
+            f"<code>{html.escape(command)}</code></div>")
+    return {"text/plain": text, "text/html": page}
 
 
 def _recording_viewer_class():

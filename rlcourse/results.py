@@ -64,6 +64,18 @@ LESSON_NAME = re.compile(r"[0-9]{2}(-[a-z0-9]+)?")
 """What a record's ``lesson`` may be: ``"01"``, or ``"02-ale"`` for a benchmark entry of lesson 02's own."""
 
 
+def _not_finite_note(names: list[str], values: dict) -> str:
+    """The record's note on metrics with no finite value, in words: what happened, and that the record keeps them empty."""
+    parts = []
+    for name in names:
+        if math.isnan(values[name]):
+            parts.append(f"{name} is not a number (nothing was measured: the run crashed or diverged)")
+        else:
+            parts.append(f"{name}={values[name]} (infinite: the run crashed before it could be measured)")
+    these = "it" if len(names) == 1 else "them"
+    return f"{'; '.join(parts)}. The record keeps {these} as an empty value (null) instead of a number."
+
+
 def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int | None = None,
                   target: str | None = None, time_to_target_s: float | None = None,
                   env_steps_to_target: int | None = None, **metrics: float) -> Path:
@@ -95,8 +107,7 @@ def record_result(lesson: str, *, env_steps: int, wall_time_s: float, seed: int 
     values = {name: _json_value(name, value) for name, value in metrics.items()}
     not_finite = [name for name, value in values.items() if isinstance(value, float) and not math.isfinite(value)]
     if not_finite:
-        print(f"Note: {', '.join(f'{n}={values[n]}' for n in not_finite)} recorded as null (not a finite number).",
-              flush=True)
+        print(f"Note: {_not_finite_note(not_finite, values)}", flush=True)
         values.update({name: None for name in not_finite})
     if (time_to_target_s is None) != (env_steps_to_target is None):
         raise ValueError("give both time_to_target_s and env_steps_to_target (the first evaluation that met the "

@@ -174,15 +174,23 @@ def prepare_notebook(notebook, quick: bool = False):
     """
     import nbformat
 
+    from rlcourse.saved_outputs import KEY
+
     notebook = copy.deepcopy(notebook)
     notebook.metadata.pop("widgets", None)
     for cell in notebook.cells:
         if cell.cell_type != "code":
             continue
+        cell.source = without_markers(cell.source)
         outputs = []
         for output in cell.get("outputs", []):
             data = output.get("data", {})
             if WIDGET_VIEW in data:
+                note = output.get("metadata", {}).get(KEY)
+                if isinstance(note, dict) and note.get("when_gone"):  # the note it was displayed with
+                    if note.get("on_site", True):
+                        outputs.append(nbformat.v4.new_output("display_data", data=dict(note["when_gone"])))
+                    continue
                 text = "".join(data.get("text/plain", ""))
                 if "show_rrd" in cell.source or "Viewer(" in text:
                     outputs.append(nbformat.v4.new_output("display_data", data={"text/html": RERUN_NOTE}))
@@ -191,13 +199,105 @@ def prepare_notebook(notebook, quick: bool = False):
                 output["data"] = {k: v for k, v in data.items() if k != WIDGET_VIEW}
                 if not output["data"]:
                     continue
-            outputs.append(output)
+            outputs.append(course_relative_output(output))
         cell.outputs = outputs
     if quick:
         first = next((i for i, c in enumerate(notebook.cells) if c.cell_type == "markdown"), -1)
         notebook.cells.insert(first + 1, nbformat.v4.new_markdown_cell(QUICK_NOTE))
     notebook.metadata.pop("rlcourse", None)
     return notebook
+
+
+SOLUTION_MARKERS = ("# BEGIN SOLUTION", "# END SOLUTION", "# BEGIN FIX", "# END FIX")
+
+
+def without_markers(source: str) -> str:
+    """A solution cell's code without its marker lines (``# BEGIN SOLUTION`` ...): the page shows the code only."""
+    return "\n".join(line for line in source.split("\n") if line.strip() not in SOLUTION_MARKERS)
+
+
+def course_relative(text: str, root: Path = REPO_ROOT) -> str:
+    """``text`` with the course folder's absolute path left out: ``/home/me/rlcourse/runs/00/x.rrd`` -> ``runs/00/x.rrd``."""
+    for form in {str(root), root.as_posix()}:
+        text = text.replace(form + "/", "").replace(form + os.sep, "").replace(form, ".")
+    return text
+
+
+def course_relative_output(output, root: Path = REPO_ROOT):
+    """An output (stream or display) with every absolute path of the course folder made relative to it."""
+    output = copy.deepcopy(output)
+    if "text" in output:
+        text = output["text"]
+        output["text"] = course_relative("".join(text) if isinstance(text, list) else text, root)
+    for mime, value in list(output.get("data", {}).items()):
+        if mime.startswith("text/") or mime in ("application/json",) and isinstance(value, str):
+            output["data"][mime] = course_relative("".join(value) if isinstance(value, list) else value, root)
+    return output
+
+
+MARKDOWN_LINK = re.compile(r"(!?)\[((?:[^\[\]]|\[[^\]]*\])*)\]\(\s*<?([^)\s>]+)>?(\s+\"[^\"]*\")?\s*\)")
+HTML_LINK = re.compile(r'\b(href|src)="([^"]+)"')
+MAX_COPIED_BYTES = 5_000_000
+
+
+class LinkTargets:
+    """The files outside the lessons that pages link to, copied into the site's sources at their place in the
+    repository (``results/01_research.md``, ``CONTRIBUTING.md``, ``LICENSE``, an image), so that relative links
+    work; a link to nothing the site can hold (a folder, a missing file, a file outside the course) becomes text.
+
+    Markdown files copied so become pages, their own links followed the same way; :attr:`pages` lists them.
+    """
+
+    def __init__(self, src: Path, lesson_pages: dict[str, str], root: Path = REPO_ROOT):
+        self.src, self.lesson_pages, self.root = src, lesson_pages, root
+        self.pages: list[str] = []  # copied Markdown files, as documents (no suffix), for a hidden toctree
+        self._done: set[Path] = set()
+
+    def rewrite(self, text: str, source_dir: Path, page_dir: Path) -> str:
+        """``text`` (Markdown, with HTML) of a page at ``page_dir`` in the site's sources whose links were
+        written relative to ``source_dir`` in the repository."""
+        def markdown(match: re.Match) -> str:
+            bang, label, target, title = match.group(1), match.group(2), match.group(3), match.group(4) or ""
+            new = self._target(target, source_dir, page_dir)
+            if new is None:
+                return label if not bang else (label or "")
+            return f"{bang}[{label}]({new}{title})"
+
+        def html_attribute(match: re.Match) -> str:
+            new = self._target(match.group(2), source_dir, page_dir)
+            return f'{match.group(1)}="{new if new is not None else "#"}"'
+
+        return HTML_LINK.sub(html_attribute, MARKDOWN_LINK.sub(markdown, text))
+
+    def _target(self, target: str, source_dir: Path, page_dir: Path) -> str | None:
+        """The link to use for ``target`` (itself when it leaves the site's files alone), or None: text only."""
+        if re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]*:", target) or target.startswith(("#", "/")):
+            return target  # a URL, an anchor on the page, or a site path
+        path, _, anchor = target.partition("#")
+        anchor = f"#{anchor}" if anchor else ""
+        resolved = Path(os.path.normpath(source_dir / path))
+        try:
+            relative = resolved.relative_to(self.root)
+        except ValueError:
+            return None
+        if resolved.suffix == ".ipynb":
+            page = self.lesson_pages.get(resolved.stem)
+            if page is None or relative.parts[0] not in ("solutions", "notebooks"):
+                return None
+            return os.path.relpath(self.src / "notebooks" / page, page_dir).replace(os.sep, "/") + anchor
+        if not resolved.is_file() or resolved.stat().st_size > MAX_COPIED_BYTES or relative.parts[0].startswith("."):
+            return None
+        destination = self.src / relative
+        if resolved not in self._done:
+            self._done.add(resolved)
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            if resolved.suffix == ".md":
+                text = self.rewrite(resolved.read_text(errors="replace"), resolved.parent, destination.parent)
+                destination.write_text(text)
+                self.pages.append(relative.with_suffix("").as_posix())
+            elif not destination.exists():
+                shutil.copy2(resolved, destination)
+        return os.path.relpath(destination, page_dir).replace(os.sep, "/") + anchor
 
 
 def start_page(readme: Path, results_dir: Path | None) -> str:
@@ -344,15 +444,20 @@ def build(output: Path, *, executed_dir: Path, seed: int = 0, lessons: list[str]
 
         page = start_page(readme, results_dir)
         # README's links to notebooks/NN_name.ipynb go to the lesson's page (the notebook, or the
-        # page saying it is missing); lessons not chosen (--lessons) become plain text.
+        # page saying it is missing); lessons not chosen (--lessons) become plain text. Links to other
+        # files of the course (research notes, CONTRIBUTING.md, LICENSE, images) get a copy in the site.
         pages = {p.stem: p.name for p in (src / "notebooks").iterdir()}
-
-        def relink(match: re.Match) -> str:
-            stem = Path(match.group(2)).stem
-            return f"[{match.group(1)}](notebooks/{pages[stem]})" if stem in pages else match.group(1)
-
-        page = re.sub(r"\[([^\]]+)\]\((notebooks/[^)]+\.ipynb)\)", relink, page)
+        targets = LinkTargets(src, pages)
+        for lesson_page in sorted((src / "notebooks").glob("*.ipynb")):
+            lesson = nbformat.read(lesson_page, as_version=4)
+            for cell in lesson.cells:
+                if cell.cell_type == "markdown":
+                    cell.source = targets.rewrite(cell.source, REPO_ROOT / "solutions", lesson_page.parent)
+            nbformat.write(lesson, lesson_page)
+        page = targets.rewrite(page, readme.parent, src)
         page += "\n\n```{toctree}\n:hidden:\n:caption: Lessons\n\n" + "\n".join(toc) + "\n```\n"
+        if targets.pages:
+            page += "\n```{toctree}\n:hidden:\n:caption: Notes\n\n" + "\n".join(targets.pages) + "\n```\n"
         (src / "index.md").write_text(page)
 
         # Built inside the temp folder (MyST-NB writes output files beside the HTML folder), then moved.

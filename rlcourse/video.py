@@ -131,11 +131,44 @@ def _render(env) -> np.ndarray:
         raise
 
 
+# Small frames (Pong's 210x160 screens, an 80x80 input) are shown enlarged by a whole factor, each pixel a
+# block of pixels (nearest neighbour: sharp, as the game drew it), to about this many pixels on their longer side.
+DISPLAY_SIDE_PX = 480
+
+
+def display_scale(shape: Sequence[int], side_px: int = DISPLAY_SIDE_PX) -> int:
+    """The whole factor that frames of ``shape`` (height, width, ...) are enlarged by for display: the largest
+    that keeps both sides within ``side_px`` (1 for frames that big already). 210x160 -> 2, 80x80 -> 6."""
+    height, width = int(shape[0]), int(shape[1])
+    return max(1, min(side_px // max(height, 1), side_px // max(width, 1)))
+
+
+def enlarge(frames, factor: int):
+    """Each frame (H, W, 3), or one frame, ``factor`` times larger, nearest neighbour: (H * f, W * f, 3)."""
+    if factor == 1:
+        return frames
+    if isinstance(frames, np.ndarray) and frames.ndim == 3:
+        return np.repeat(np.repeat(frames, factor, axis=0), factor, axis=1)
+    return [np.repeat(np.repeat(np.asarray(frame), factor, axis=0), factor, axis=1) for frame in frames]
+
+
 def show_video(frames: Sequence[np.ndarray], *, fps: float = 30, title: str | None = None,
                width: int | None = None) -> None:
-    """Show frames inline in a notebook as an h264 video (about 100 KB for a 10 s small clip)."""
+    """Show frames inline in a notebook as an h264 video (about 100 KB for a 10 s small clip).
+
+    Small frames (a game's screen) are enlarged for display, nearest neighbour (:func:`display_scale`),
+    unless ``width`` (pixels) is given; a saved video (:func:`save_video`) keeps their own size.
+    """
     _check_frames(frames, title or "video")
-    mediapy.show_video(frames, fps=fps, title=title, width=width, codec="h264")
+    factor = 1 if width else display_scale(np.shape(frames[0]))
+    mediapy.show_video(enlarge(frames, factor), fps=fps, title=title, width=width, codec="h264")
+
+
+def show_image(frame: np.ndarray, *, title: str | None = None, width: int | None = None) -> None:
+    """Show one frame (H, W, 3) uint8 inline, small frames enlarged as in :func:`show_video`."""
+    _check_frames([frame], title or "image")
+    factor = 1 if width else display_scale(np.shape(frame))
+    mediapy.show_image(enlarge(np.asarray(frame), factor), title=title, width=width)
 
 
 # About the width of JupyterLab's output area at its default size: rows of videos wrap to fit it.
@@ -144,13 +177,16 @@ ROW_WIDTH_PX = 900
 
 def show_videos(clips: Mapping[str, Sequence[np.ndarray]], *, fps: float = 30,
                 width: int | None = None) -> None:
-    """Show several clips side by side, titled by the keys (e.g. before / after).
+    """Show several clips side by side, titled by the keys (e.g. before / after); small frames enlarged.
 
     As many clips go in a row as fit :data:`ROW_WIDTH_PX` (at least one); the rest wrap to the
     next row, so no clip needs horizontal scrolling.
     """
     for name, frames in clips.items():
         _check_frames(frames, name)
+    if not width:  # small frames enlarged as in show_video, all clips by the same factor
+        factor = min(display_scale(np.shape(frames[0])) for frames in clips.values())
+        clips = {name: enlarge(list(frames), factor) for name, frames in clips.items()}
     widest = max(width or np.shape(frames[0])[1] for frames in clips.values())
     columns = max(1, min(len(clips), ROW_WIDTH_PX // (widest + 8)))  # 8 px: the table's padding
     mediapy.show_videos({name: list(f) for name, f in clips.items()}, fps=fps, width=width,

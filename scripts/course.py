@@ -39,6 +39,9 @@ STAMP_NAME = ".rlcourse-installed"  # in .venv: what was last installed there, a
 REQUIREMENT_FILES = ("environment.txt", "pyproject.toml")
 MIN_PYTHON = (3, 10)
 LAB_IP = "127.0.0.1"
+LAB_CONFIG = ROOT / "scripts" / "jupyter_lab_config.py"
+"""JupyterLab's settings for the course: no update check or news (nothing asked off the machine), and a widget
+whose kernel is gone shown as its note (see the file)"""
 # pytest's report of the slowest tests; a later --durations in the user's args wins.
 TEST_DEFAULT_ARGS = ("--durations=15",)
 
@@ -276,11 +279,18 @@ def activated_env(venv: Path, base=None) -> dict:
     return env
 
 
+def lab_options() -> list:
+    """The options of the course's JupyterLab (``make lab`` and the browser test): :data:`LAB_CONFIG`, and the
+    same settings of it as flags, so that a config file of the learner's cannot turn the news or update check on."""
+    return [f"--config={LAB_CONFIG}", "--LabApp.news_url=None",
+            "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"]
+
+
 def lab_command(venv: Path, args=(), is_root: bool | None = None) -> list:
-    """JupyterLab on notebooks/, reachable from this machine only."""
+    """JupyterLab on notebooks/, reachable from this machine only, asking nothing of other machines."""
     if is_root is None:
         is_root = hasattr(os, "geteuid") and os.geteuid() == 0
-    command = [str(venv_python(venv)), "-m", "jupyterlab", "notebooks", f"--ServerApp.ip={LAB_IP}"]
+    command = [str(venv_python(venv)), "-m", "jupyterlab", "notebooks", f"--ServerApp.ip={LAB_IP}", *lab_options()]
     if is_root:
         command.append("--allow-root")  # Jupyter refuses to start as root without it (a container)
     return command + list(args)

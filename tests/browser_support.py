@@ -144,3 +144,53 @@ def image_stats(png: bytes) -> dict:
         "coloured_share": float((saturation > 60).mean()),
         "red_pixels": int(((red > 100) & (red > 1.8 * green) & (red > 1.8 * blue)).sum()),
     }
+
+
+# A sitecustomize.py for the Python processes a test starts (JupyterLab and its kernels, through PYTHONPATH):
+# every connection or name lookup of a host other than this machine's is written to RLCOURSE_NET_LOG, and then
+# goes on as it would (refused, on a machine without a network).
+NETWORK_GUARD = '''
+import os, socket
+
+_log_path = os.environ.get("RLCOURSE_NET_LOG")
+_LOCAL = ("127.", "::1", "localhost", "0.0.0.0")
+_OWN_NAME = socket.gethostname()  # this machine's own name is this machine
+
+
+def _note(what, host):
+    host = str(host)
+    if _log_path and host and not host.startswith(_LOCAL) and host.split(".")[0] != _OWN_NAME.split(".")[0] \
+            and "/" not in host:
+        with open(_log_path, "a") as log:
+            log.write(f"{os.getpid()} {what} {host}\\n")
+
+
+_getaddrinfo = socket.getaddrinfo
+
+
+def getaddrinfo(host, *args, **kwargs):
+    _note("lookup", host if host is not None else "")
+    return _getaddrinfo(host, *args, **kwargs)
+
+
+socket.getaddrinfo = getaddrinfo
+for _name in ("connect", "connect_ex"):
+    _original = getattr(socket.socket, _name)
+
+    def _wrapped(self, address, _original=_original, _name=_name):
+        if isinstance(address, tuple) and self.family in (socket.AF_INET, socket.AF_INET6):
+            _note(_name, address[0])
+        return _original(self, address)
+
+    setattr(socket.socket, _name, _wrapped)
+'''
+
+
+def network_guard(folder: Path) -> tuple[dict, Path]:
+    """Environment variables under which the Python processes a test starts log their requests off the
+    machine (see :data:`NETWORK_GUARD`), and the log's path (absent while none was made)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "sitecustomize.py").write_text(NETWORK_GUARD)
+    log = folder / "network.log"
+    path = os.pathsep.join(p for p in (str(folder), os.environ.get("PYTHONPATH", "")) if p)
+    return {"PYTHONPATH": path, "RLCOURSE_NET_LOG": str(log)}, log

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -24,7 +25,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 import pytest
-from browser_support import RequestLog, chromium_browser, free_port, image_stats, require_browser, screenshot_dir
+from browser_support import RequestLog, chromium_browser, free_port, image_stats, network_guard, require_browser, screenshot_dir
 
 REPO = Path(__file__).resolve().parent.parent
 LESSON = REPO / "notebooks" / "00_tour.ipynb"
@@ -32,6 +33,16 @@ TOKEN = "rlcourse-browser-test"
 # The Rerun web viewer (rerun-notebook 0.41) asks GitHub for its latest release each time it
 # starts, and its options offer no switch for that; the request fails offline with no effect.
 ALLOWED_FOREIGN_HOSTS = {"api.github.com"}
+
+
+def _course_script():
+    """scripts/course.py, whose lab_options() are what `make lab` starts JupyterLab with."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("course_script", REPO / "scripts" / "course.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture
@@ -47,13 +58,14 @@ def jupyterlab(tmp_path):
     (settings / "notification.jupyterlab-settings").write_text(
         json.dumps({"fetchNews": "false", "checkForUpdates": False}))
     port = free_port()
+    guard_env, network_log = network_guard(tmp_path / "network_guard")  # what the server and kernels ask off the machine
     env = dict(os.environ, RLCOURSE_QUICK="1", JUPYTER_RUNTIME_DIR=str(tmp_path / "runtime"),
                JUPYTERLAB_SETTINGS_DIR=str(tmp_path / "settings"),
-               JUPYTERLAB_WORKSPACES_DIR=str(tmp_path / "workspaces"))
+               JUPYTERLAB_WORKSPACES_DIR=str(tmp_path / "workspaces"), **guard_env)
+    # make lab's options: no update check, no news, notes for the widgets of a kernel that is gone
     command = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
                "--port-retries=0", f"--IdentityProvider.token={TOKEN}", f"--ServerApp.root_dir={root}",
-               "--LabApp.expose_app_in_browser=True", "--LabApp.news_url=", "--LabApp.check_for_updates_class="
-               "jupyterlab.NeverCheckForUpdate"]
+               "--LabApp.expose_app_in_browser=True", *_course_script().lab_options()]
     if getattr(os, "geteuid", lambda: 1)() == 0:  # root (CI, containers) must say so
         command.append("--allow-root")
     log = open(tmp_path / "jupyterlab.log", "w")
@@ -71,7 +83,7 @@ def jupyterlab(tmp_path):
                     log.flush()
                     pytest.fail("JupyterLab did not start:\n" + (tmp_path / "jupyterlab.log").read_text()[-3000:])
                 time.sleep(0.5)
-        yield base, root
+        yield base, root, network_log
     finally:
         server.terminate()
         try:
@@ -123,8 +135,17 @@ def _viewer_drawn(page, screenshot_name: str, timeout_s: float = 60) -> tuple[bo
     canvas.wait_for(timeout=timeout_s * 1000)
     canvas.scroll_into_view_if_needed()
     deadline = time.monotonic() + timeout_s
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     while True:
-        shot = canvas.screenshot()
+        try:
+            shot = canvas.screenshot(timeout=10_000)
+        except PlaywrightTimeout:  # the page still moves (a reloaded page's widgets being drawn): look again
+            if time.monotonic() > deadline:
+                raise
+            canvas.scroll_into_view_if_needed()
+            time.sleep(2)
+            continue
         stats = image_stats(shot)
         # Drawn: not one flat colour, and the pendulum's red bob (rgba 0.9 0.3 0.2) is in the 3D
         # view, which an empty viewer (no recording, or still loading) never shows.
@@ -137,7 +158,7 @@ def _viewer_drawn(page, screenshot_name: str, timeout_s: float = 60) -> tuple[bo
 
 
 def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
-    base, root = jupyterlab
+    base, root, network_log = jupyterlab
     started = time.monotonic()
     with chromium_browser() as browser:
         page = browser.new_page(viewport={"width": 1280, "height": 900})
@@ -180,6 +201,16 @@ def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
         assert questions.first.locator("mjx-container, .MathJax").count() >= 1, "the quiz's maths is not typeset"
         page.screenshot(path=str(screenshot_dir() / "lesson00_self_check.png"))
 
+        # 2c. The self-check can be clicked: a choice's button marks it with the same grading as the dict.
+        choice = page.locator(".jp-OutputArea-output button.widget-button", has_text="(a)").first
+        choice.scroll_into_view_if_needed()
+        choice.click()
+        verdict = page.locator(".jp-OutputArea-output .jupyter-widgets .jp-RenderedMarkdown",
+                               has_text=re.compile(r"(right|not yet)\."))
+        verdict.first.wait_for(timeout=20_000)
+        assert page.get_by_text(re.compile(r"Self-check: lesson 00: [0-9] of 4 right")).count() >= 1
+        page.screenshot(path=str(screenshot_dir() / "lesson00_self_check_clicked.png"))
+
         # 3. Every video has frames and plays.
         videos = page.locator(".jp-OutputArea-output video")
         assert videos.count() >= 3, f"expected the pendulum clip and two rollouts, found {videos.count()} videos"
@@ -219,9 +250,39 @@ def test_lesson_00_runs_in_jupyterlab_in_chromium(jupyterlab):
         assert drawn, (f"after a reload the Rerun viewer is empty: {stats} "
                        f"(see {screenshot_dir() / 'lesson00_rerun_viewer_reloaded.png'})")
 
-        # 6. Nothing but this machine was asked for anything (beyond the documented host).
+        # 6. Coming back the next day: saved, the kernel restarted, the page reloaded. Progress bars left their
+        # text line, the viewer a note with its recording's path and how to see it again, the quiz's buttons a
+        # note; no "Error displaying widget: model not found".
+        page.evaluate("() => window.jupyterapp.commands.execute('docmanager:save')")
+        time.sleep(2)
+        page.evaluate("() => window.jupyterapp.shell.currentWidget.sessionContext.session.kernel.restart()")
+        _wait_for(page, lambda s: s["kernel"] == "idle", 90, "the restarted kernel")
+        page.reload(wait_until="domcontentloaded")
+        state = _wait_for(page, lambda s: s["kernel"] == "idle" and s["cells"], 90, "the notebook, reopened")
+        time.sleep(5)  # the widget manager has looked for the widgets' models by now
+        assert page.get_by_text("Error displaying widget", exact=False).count() == 0, "a widget without its kernel"
+        outputs = [o for c in state["cells"] for o in c["outputs"]]
+        widgets = [o for o in outputs if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+        assert not widgets, f"widget outputs left in the reopened notebook: {widgets[:2]}"
+        bars = page.locator(".rlcourse-progress", has_text="random search")
+        assert bars.count() >= 1, "no progress bar's text line"
+        bars.first.scroll_into_view_if_needed()  # the notebook draws only the cells in view
+        assert "100%" in bars.first.text_content(), bars.first.text_content()
+        note = page.locator(".rlcourse-rerun-note").first
+        note.scroll_into_view_if_needed()
+        words = note.text_content()
+        assert "rerun runs/" in words and "run this cell," in words and str(REPO) not in words, words
+        page.screenshot(path=str(screenshot_dir() / "lesson00_reopened_rerun_note.png"))
+        bars.first.scroll_into_view_if_needed()
+        page.screenshot(path=str(screenshot_dir() / "lesson00_reopened_progress_bars.png"))
+
+        # 7. Nothing but this machine was asked for anything (beyond the documented host): not by the page,
+        # and not by the server or its kernels (no update check against the package index, no news feed).
         foreign = requests.foreign(ALLOWED_FOREIGN_HOSTS)
         assert not foreign, f"the page made requests to other hosts: {foreign[:10]}"
+        asked = network_log.read_text().splitlines() if network_log.exists() else []
+        assert not asked, f"the server or a kernel asked other machines: {asked[:10]}"
+        assert page.get_by_text("A newer version", exact=False).count() == 0
         hosts = sorted({urlsplit(url).netloc for url in requests.urls})
         print(f"\nrun all took {ran_s:.0f} s; {len(requests.urls)} requests to {hosts}; "
               f"viewer canvas {stats}; page errors: {console_errors[:5]}")

@@ -219,3 +219,13 @@ def test_make_ci_and_readme_use_the_same_two_commands():
     ci_lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert "make test" in ci_lines  # exactly the README's test command
     assert not any(line.startswith(("pytest", "python -m pytest", "pip ", "python -m pip")) for line in ci_lines)
+
+
+def test_lab_asks_no_other_machine_and_keeps_notes_for_gone_widgets(tmp_path):
+    # issue 45: JupyterLab's update check asked the package index ("A newer version (4.7.0) ... is available")
+    command = course.lab_command(tmp_path / ".venv", is_root=False)
+    assert f"--config={ROOT / 'scripts' / 'jupyter_lab_config.py'}" in command
+    assert "--LabApp.news_url=None" in command
+    assert "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate" in command
+    config = (ROOT / "scripts" / "jupyter_lab_config.py").read_text()
+    assert "c.LabApp.news_url = None" in config and "c.ServerApp.contents_manager_class" in config

@@ -533,3 +533,51 @@ def test_an_update_that_returns_tensors_where_the_trainer_needs_numbers_fails():
 
     result = check_against_reference(returns_tensors, reference, [dict(weights=torch.tensor([1.0, 2.0]))])
     assert result.status == "failed" and "return a plain number (.item())" in result.message, result.message
+
+
+def test_a_state_message_says_what_was_returned_and_names_the_argument_without_reprs():
+    # issue 45: lesson 02's update with the target from the online network got truncated reprs
+    # ("QNetwork( (body)...", "<function epsilon_at at 0x7f...>") and no word on the returned loss
+    import dataclasses
+
+    @dataclasses.dataclass
+    class Settings:
+        gamma: float = 0.99
+        steps: int = 3
+
+    @dataclasses.dataclass
+    class Functions:
+        loss: object = torch.nn.functional.mse_loss
+
+    def update(model, optimizer, inputs, settings=Settings(), functions=Functions(), schedule=_update):
+        return _update(model, optimizer, inputs)
+
+    def steps_twice(model, optimizer, inputs, settings=Settings(), functions=Functions(), schedule=_update):
+        loss = _update(model, optimizer, inputs)
+        optimizer.step()
+        return loss
+
+    case = dict(_model_and_optimizer(), settings=Settings(gamma=0.9), functions=Functions(), schedule=_update)
+    result = check_against_reference(steps_twice, update, [case], calls=1)
+    assert result.status == "failed"
+    first = result.message.splitlines()[0]
+    assert "after the call, it returns" in first
+    assert "it returns what the reference returns, but `model` is not as the reference leaves it" in first, first
+    inputs_line = result.message.splitlines()[1]
+    assert "model=a Linear (" in inputs_line and "parameters)" in inputs_line
+    assert "settings=Settings(gamma=0.9)" in inputs_line and "functions=Functions() (its defaults)" in inputs_line
+    assert "schedule=function _update" in inputs_line
+    assert " at 0x" not in result.message and "(weight)" not in result.message.lower()
+    assert "`model parameter weight` afterwards" in result.message  # then where, exactly
+
+
+def test_a_positional_argument_is_named_by_the_references_parameter():
+    def appends_twice(memory, item):
+        memory.append(item)
+        memory.append(item)
+
+    def appends(memory, item):
+        memory.append(item)
+
+    result = check_against_reference(appends_twice, appends, [([1.0], 2.0)])
+    assert "its argument 1 (memory) is not as the reference leaves it" in result.message, result.message

@@ -62,6 +62,15 @@ def test_site_has_the_start_page_the_lesson_and_says_what_is_missing(built_site)
         assert not re.search(r'(src|href)="(https?:)?//[^"]*\.(js|css|woff2?|png|svg)', text), html
     assert (root / "_static" / "mathjax" / "MathJax.js").is_file()
     assert not (root / "_sources").exists()
+    # issue 45: relative links outside the lessons work (research notes, CONTRIBUTING.md, LICENSE), none goes to
+    # "#../...", no page shows the build machine's folder or a solution's markers
+    for html in root.rglob("*.html"):
+        text = html.read_text()
+        assert not re.search(r'href="#[^"]*(/|\.md"|\.png"|LICENSE)', text), html  # a file link that goes nowhere
+        assert str(REPO) not in text, html
+        assert "# BEGIN SOLUTION" not in text and "# END SOLUTION" not in text, html
+    assert (root / "results" / "00_research.html").is_file() and 'href="../results/00_research.html' in page
+    assert (root / "CONTRIBUTING.html").is_file() and 'href="CONTRIBUTING.html"' in start
 
 
 def test_prepare_notebook_drops_widgets_and_notes_the_rerun_viewer():
@@ -81,6 +90,40 @@ def test_prepare_notebook_drops_widgets_and_notes_the_rerun_viewer():
     assert "Rerun 3D recording" in rerun[0]["data"]["text/html"]
     assert bar[0]["data"] == {"text/plain": "steps: 100%|##| 10/10"}
     assert bare == []
+
+
+def test_links_outside_the_lessons_are_copied_or_become_text(tmp_path):
+    root, src = tmp_path / "course", tmp_path / "src"
+    (root / "results").mkdir(parents=True)
+    (root / "solutions").mkdir()
+    (root / "results" / "01_research.md").write_text("# Notes\n\n![curves](ale.png) and [the lesson](../solutions/01_pg.ipynb)"
+                                                    " and [gone](nothing.md)\n")
+    (root / "results" / "ale.png").write_bytes(b"png")
+    (root / "LICENSE").write_text("MIT")
+    (src / "notebooks").mkdir(parents=True)
+    targets = site.LinkTargets(src, {"01_pg": "01_pg.ipynb"}, root=root)
+    text = targets.rewrite("See [research notes](../results/01_research.md#seeds), [License](../LICENSE), "
+                           "[a folder](../results), [the web](https://example.org) and [below](#below).",
+                           root / "solutions", src / "notebooks")
+    assert text == ("See [research notes](../results/01_research.md#seeds), [License](../LICENSE), a folder, "
+                    "[the web](https://example.org) and [below](#below).")
+    note = (src / "results" / "01_research.md").read_text()
+    assert "![curves](ale.png)" in note and "[the lesson](../notebooks/01_pg.ipynb)" in note and " gone\n" in note
+    assert (src / "results" / "ale.png").read_bytes() == b"png" and (src / "LICENSE").read_text() == "MIT"
+    assert targets.pages == ["results/01_research"]
+
+
+def test_pages_show_paths_relative_to_the_course_and_no_solution_markers():
+    notebook = nbformat.v4.new_notebook()
+    notebook.cells = [nbformat.v4.new_code_cell(
+        "def f(x):\n    # BEGIN SOLUTION\n    return x\n    # END SOLUTION", outputs=[
+            nbformat.v4.new_output("stream", name="stdout", text=f"saved in {REPO}/runs/00/pendulum.rrd\n"),
+            nbformat.v4.new_output("display_data", data={"text/plain": f"{REPO}/runs/x.mp4"})])]
+    prepared = site.prepare_notebook(notebook)
+    cell = prepared.cells[0]
+    assert cell.source == "def f(x):\n    return x"
+    assert cell.outputs[0]["text"] == "saved in runs/00/pendulum.rrd\n"
+    assert cell.outputs[1]["data"]["text/plain"] == "runs/x.mp4"
 
 
 @pytest.fixture

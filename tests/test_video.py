@@ -97,3 +97,27 @@ def test_a_row_of_videos_wraps_to_the_notebooks_width(monkeypatch):
     assert seen["columns"] == 2
     rlcourse.show_videos({"wide": [np.zeros((10, 1200, 3), np.uint8)]})
     assert seen["columns"] == 1
+
+
+def test_small_frames_are_shown_enlarged_nearest_neighbour(monkeypatch):
+    # Pong's 210x160 screens were shown at their own size (issue 45): twice as large, each pixel a 2x2 block
+    import mediapy
+
+    from rlcourse import video
+
+    assert video.display_scale((210, 160, 3)) == 2 and video.display_scale((80, 80, 3)) == 6
+    assert video.display_scale((240, 320, 3)) == 1 and video.display_scale((480, 640, 3)) == 1
+    frame = np.random.default_rng(0).integers(0, 255, (210, 160, 3), dtype=np.uint8)
+    shown = {}
+    monkeypatch.setattr(mediapy, "show_video", lambda frames, **kwargs: shown.update(video=frames))
+    monkeypatch.setattr(mediapy, "show_videos", lambda clips, **kwargs: shown.update(videos=clips, **kwargs))
+    monkeypatch.setattr(mediapy, "show_image", lambda image, **kwargs: shown.update(image=image))
+    rlcourse.show_video([frame, frame])
+    big = shown["video"][0]
+    assert big.shape == (420, 320, 3) and np.array_equal(big[::2, ::2], frame) and np.array_equal(big[1::2, 1::2], frame)
+    rlcourse.show_videos({"before": [frame], "after": [frame]})
+    assert shown["videos"]["before"][0].shape == (420, 320, 3) and shown["columns"] == 2
+    video.show_image(frame)
+    assert shown["image"].shape == (420, 320, 3)
+    rlcourse.show_video([frame], width=160)  # a width asked for: the frames as they are
+    assert shown["video"][0].shape == (210, 160, 3)

@@ -14,6 +14,11 @@ Each lesson's questions live in ``rlcourse.self_check.lesson_NN`` as :class:`Qui
 
     lesson_01.QUIZ.grade(my_answers)    # says, per question, right (and why) or not yet (a hint)
 
+In JupyterLab the cell that shows a quiz also gives buttons under its questions (a choice letter
+to click, or a number to type): a click is marked by the same :meth:`Question.judge` as
+:meth:`Quiz.grade`, with the same explanation or hint. The ``my_answers()`` dict stays the
+scripted path, the one the tests grade.
+
 The answers sit in the library, not in the notebook, so that reading the lesson does not give
 them away; a learner who opens this package finds them, as they would a textbook's back pages.
 """
@@ -126,6 +131,31 @@ def _show(result: QuizResult) -> None:
         print(result, flush=True)
 
 
+def _in_kernel() -> bool:
+    """Running in a Jupyter kernel (where widgets can be drawn)."""
+    try:
+        from IPython import get_ipython
+
+        shell = get_ipython()
+    except ImportError:
+        return False
+    return shell is not None and getattr(shell, "kernel", None) is not None
+
+
+def _plain(markdown: str) -> str:
+    """A choice's Markdown as a tooltip's plain text: no backticks, stars or dollar signs."""
+    return " ".join(markdown.replace("`", "").replace("**", "").replace("$", "").split())
+
+
+def _buttons_note(title: str) -> dict:
+    """The output metadata that puts a note where the buttons were once their kernel is gone."""
+    from rlcourse.saved_outputs import note_metadata
+
+    text = (f"{title}: buttons to answer by clicking were here while the kernel that drew them ran; "
+            "run this cell to show them again (or write your answers in the cell below).")
+    return note_metadata({"text/plain": text, "text/html": f"<p><i>{text}</i></p>"}, on_site=False)
+
+
 @dataclass(frozen=True)
 class Quiz:
     """A few numbered questions (numbered from 1) that :meth:`grade` marks right or wrong."""
@@ -151,6 +181,77 @@ class Quiz:
 
     def __str__(self) -> str:
         return self.markdown()
+
+    def _ipython_display_(self) -> None:
+        """In a notebook: the questions (Markdown, the maths typeset), then :meth:`buttons` under them."""
+        from IPython.display import Markdown, display
+
+        display(Markdown(self.markdown()))
+        panel = self.buttons() if _in_kernel() else None
+        if panel is not None:
+            display(panel, metadata=_buttons_note(self.title))
+
+    def buttons(self):
+        """The quiz as widgets: per question, a button per choice (or a box for a number and a Check button);
+        a click shows "right" and the explanation, or "not yet" and the hint, from :meth:`Question.judge`, and
+        the line at the bottom counts the questions answered right. None where ipywidgets is not installed."""
+        try:
+            import ipywidgets as widgets
+        except ImportError:
+            return None
+        from IPython.display import Markdown
+
+        statuses = {number: UNANSWERED for number in range(1, len(self.questions) + 1)}
+        score = widgets.HTML(self._score_line(statuses))
+        rows = []
+        for number, question in enumerate(self.questions, start=1):
+            verdict = widgets.Output()
+
+            def mark(given, *, number=number, question=question, verdict=verdict, pressed=None, group=()):
+                status, message = question.judge(given)
+                statuses[number] = status
+                for button in group:
+                    button.button_style = ""
+                if pressed is not None:
+                    pressed.button_style = "success" if status == RIGHT else "warning"
+                verdict.clear_output()
+                with verdict:
+                    from IPython.display import display
+
+                    display(Markdown(f"**{status}.** {message}"))
+                score.value = self._score_line(statuses)
+
+            label = widgets.HTML(f"<b>{number}.</b>", layout=widgets.Layout(width="2.5em"))
+            if question.choices is not None:
+                group = [widgets.Button(description=f"({letter})", tooltip=_plain(text),
+                                        layout=widgets.Layout(width="auto", min_width="3.5em"))
+                         for letter, text in question.choices.items()]
+                for button, letter in zip(group, question.choices):
+                    button.on_click(lambda button, letter=letter, mark=mark, group=group:
+                                    mark(letter, pressed=button, group=group))
+                controls = [label, *group]
+            else:
+                box = widgets.Text(placeholder="a number", layout=widgets.Layout(width="9em"))
+                check = widgets.Button(description="Check", layout=widgets.Layout(width="auto"))
+
+                def check_number(_button=None, *, box=box, mark=mark, check=check):
+                    text = box.value.strip()
+                    try:
+                        given = float(text) if text else None
+                    except ValueError:
+                        given = text
+                    mark(given, pressed=check, group=[check])
+
+                check.on_click(check_number)
+                controls = [label, box, check]
+            rows.append(widgets.VBox([widgets.HBox(controls), verdict]))
+        return widgets.VBox([widgets.HTML("<i>Answer by clicking</i> (or write your answers in the cell "
+                                          "below and run it):"), *rows, score],
+                            layout=widgets.Layout(margin="0.4em 0 0.6em 0"))
+
+    def _score_line(self, statuses: Mapping[int, str]) -> str:
+        right = sum(status == RIGHT for status in statuses.values())
+        return f"<b>{self.title}: {right} of {len(statuses)} right</b>"
 
     def grade(self, answers: Mapping[int, object] | Callable[[], Mapping[int, object]], *,
               show: bool = True) -> QuizResult:
