@@ -278,6 +278,8 @@ def test_a_function_that_changes_an_input_it_should_leave_alone_fails():
 
     result = check_against_reference(appends_twice, appends, [([1.0], 2.0)])
     assert result.status == "failed" and "`argument 1` holds 3 items afterwards, the reference's 2" in result.message
+    # the positional argument is named by the reference's parameter
+    assert "its argument 1 (memory) is not as the reference leaves it" in result.message, result.message
 
 
 def test_objects_inside_a_case_stay_shared_in_its_copy():
@@ -570,14 +572,3 @@ def test_a_state_message_says_what_was_returned_and_names_the_argument_without_r
     assert " at 0x" not in result.message and "(weight)" not in result.message.lower()
     assert "`model parameter weight` afterwards" in result.message  # then where, exactly
 
-
-def test_a_positional_argument_is_named_by_the_references_parameter():
-    def appends_twice(memory, item):
-        memory.append(item)
-        memory.append(item)
-
-    def appends(memory, item):
-        memory.append(item)
-
-    result = check_against_reference(appends_twice, appends, [([1.0], 2.0)])
-    assert "its argument 1 (memory) is not as the reference leaves it" in result.message, result.message
